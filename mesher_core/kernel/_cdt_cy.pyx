@@ -1,0 +1,1124 @@
+# cython: language_level=3
+"""Constrained Delaunay triangulation kernel: incremental Bowyer-Watson with ghost triangles,
+segment recovery by flips, even-odd classification, protected triangles and vertex removal.
+
+All state lives in one :class:`Triangulation` (C arrays grown by doubling); the hot paths are
+``noexcept nogil`` and report failures as negative status codes, which the Python-level methods
+turn into :class:`mesher_core.TriangulationError`.
+"""
+
+from libc.stdlib cimport malloc, realloc, free
+from libc.string cimport memset
+from libc.math cimport sqrt
+import numpy as np
+cimport numpy as cnp
+
+from mesher_core.kernel._predicates_cy cimport orient2d, incircle
+from mesher_core._exceptions import TriangulationError
+
+cnp.import_array()
+
+cdef inline int nxt(int i) noexcept nogil:
+    return 1 if i == 0 else (2 if i == 1 else 0)
+
+cdef inline int prv(int i) noexcept nogil:
+    return 2 if i == 0 else (0 if i == 1 else 1)
+
+
+cdef inline int grow_to(int cap, int n) noexcept nogil:
+    if cap < 16:
+        cap = 16
+    while cap < n:
+        cap *= 2
+    return cap
+
+
+# Walks longer than this many steps fall back to a scan: a guard against a kernel bug, not a
+# path that valid triangulations take (the remembering stochastic walk terminates).
+cdef int MAX_WALK_FACTOR = 4
+
+
+cdef class Triangulation:
+    """A constrained Delaunay triangulation of points in the plane.
+
+    Build it with :meth:`insert_points`, recover boundary segments with :meth:`insert_segments`,
+    then :meth:`classify` the triangles inside the fluid. Other Cython modules insert nodes one
+    by one through the C-level ``insert`` (see ``_cdt_cy.pxd``).
+    """
+
+    def __cinit__(self):
+        self.xy = NULL
+        self.vtri = NULL
+        self.tv = NULL
+        self.tn = NULL
+        self.tc = NULL
+        self.tf = NULL
+        self.tmark = NULL
+        self.free_slots = NULL
+        self.stack = NULL
+        self.cavity = NULL
+        self.border = NULL
+        self.vscratch = NULL
+        self.queue = NULL
+        self.nv = self.nv_cap = 0
+        self.nt = self.nt_cap = self.n_live = 0
+        self.n_free = self.free_cap = 0
+        self.stack_cap = self.cavity_cap = self.border_cap = self.queue_cap = 0
+        self.epoch = 0
+        self.rng = 0x9E3779B97F4A7C15ULL
+        self.last_tri = -1
+        self.dup_vertex = -1
+        self.err_info = 0
+        self.classified = False
+
+    def __dealloc__(self):
+        free(self.xy); free(self.vtri); free(self.tv); free(self.tn); free(self.tc)
+        free(self.tf); free(self.tmark); free(self.free_slots); free(self.stack)
+        free(self.cavity); free(self.border); free(self.vscratch); free(self.queue)
+
+    # ------------------------------------------------------------------ memory
+
+    cdef int reserve_vertices(self, int n) noexcept nogil:
+        cdef int cap
+        cdef void* p
+        if n <= self.nv_cap:
+            return 0
+        cap = grow_to(self.nv_cap, n)
+        p = realloc(self.xy, 2 * cap * sizeof(double))
+        if p == NULL:
+            return -1
+        self.xy = <double*>p
+        p = realloc(self.vtri, cap * sizeof(int))
+        if p == NULL:
+            return -1
+        self.vtri = <int*>p
+        p = realloc(self.vscratch, cap * sizeof(int))
+        if p == NULL:
+            return -1
+        self.vscratch = <int*>p
+        self.nv_cap = cap
+        return 0
+
+    cdef int reserve_triangles(self, int n) noexcept nogil:
+        cdef int cap
+        cdef void* p
+        if n <= self.nt_cap:
+            return 0
+        cap = grow_to(self.nt_cap, n)
+        p = realloc(self.tv, 3 * cap * sizeof(int))
+        if p == NULL:
+            return -1
+        self.tv = <int*>p
+        p = realloc(self.tn, 3 * cap * sizeof(int))
+        if p == NULL:
+            return -1
+        self.tn = <int*>p
+        p = realloc(self.tc, 3 * cap * sizeof(int))
+        if p == NULL:
+            return -1
+        self.tc = <int*>p
+        p = realloc(self.tf, cap * sizeof(unsigned char))
+        if p == NULL:
+            return -1
+        self.tf = <unsigned char*>p
+        p = realloc(self.tmark, cap * sizeof(unsigned int))
+        if p == NULL:
+            return -1
+        self.tmark = <unsigned int*>p
+        memset(&self.tmark[self.nt_cap], 0, (cap - self.nt_cap) * sizeof(unsigned int))
+        self.nt_cap = cap
+        return 0
+
+    cdef int reserve_int(self, int** buf, int* cap, int n) noexcept nogil:
+        cdef int c
+        cdef void* p
+        if n <= cap[0]:
+            return 0
+        c = grow_to(cap[0], n)
+        p = realloc(buf[0], c * sizeof(int))
+        if p == NULL:
+            return -1
+        buf[0] = <int*>p
+        cap[0] = c
+        return 0
+
+    cdef int new_triangle(self) noexcept nogil:
+        cdef int t
+        if self.n_free > 0:
+            self.n_free -= 1
+            t = self.free_slots[self.n_free]
+        else:
+            if self.reserve_triangles(self.nt + 1) != 0:
+                return -1
+            t = self.nt
+            self.nt += 1
+        self.tf[t] = 0
+        self.tc[3 * t] = 0
+        self.tc[3 * t + 1] = 0
+        self.tc[3 * t + 2] = 0
+        self.n_live += 1
+        return t
+
+    cdef void free_triangle(self, int t) noexcept nogil:
+        # The free list can only run out of room here when realloc fails; then the slot is
+        # leaked (dead but never reused), which is harmless.
+        self.tf[t] = T_DEAD
+        self.n_live -= 1
+        if self.reserve_int(&self.free_slots, &self.free_cap, self.n_free + 1) == 0:
+            self.free_slots[self.n_free] = t
+            self.n_free += 1
+
+    # ------------------------------------------------------------------ queries
+
+    cdef bint is_ghost(self, int t) noexcept nogil:
+        return self.tv[3 * t] == INF or self.tv[3 * t + 1] == INF or self.tv[3 * t + 2] == INF
+
+    cdef double orient_v(self, int a, int b, int c) noexcept nogil:
+        return orient2d(self.xy[2 * a], self.xy[2 * a + 1], self.xy[2 * b], self.xy[2 * b + 1],
+                        self.xy[2 * c], self.xy[2 * c + 1])
+
+    cdef double orient_p(self, int a, int b, double x, double y) noexcept nogil:
+        return orient2d(self.xy[2 * a], self.xy[2 * a + 1], self.xy[2 * b], self.xy[2 * b + 1],
+                        x, y)
+
+    cdef bint strictly_between(self, int a, int b, double x, double y) noexcept nogil:
+        # (x, y) is known to be collinear with a and b
+        cdef double ax = self.xy[2 * a], bx = self.xy[2 * b]
+        cdef double ay = self.xy[2 * a + 1], by = self.xy[2 * b + 1]
+        if ax != bx:
+            return (ax < x < bx) or (bx < x < ax)
+        return (ay < y < by) or (by < y < ay)
+
+    cdef bint in_conflict(self, int t, double x, double y) noexcept nogil:
+        cdef int a = self.tv[3 * t], b = self.tv[3 * t + 1], c = self.tv[3 * t + 2]
+        cdef double o
+        if a != INF and b != INF and c != INF:
+            return incircle(self.xy[2 * a], self.xy[2 * a + 1], self.xy[2 * b], self.xy[2 * b + 1],
+                            self.xy[2 * c], self.xy[2 * c + 1], x, y) > 0.0
+        # A ghost conflicts with points strictly outside its hull edge, or on the edge itself.
+        if a == INF:
+            a, b = b, c
+        elif b == INF:
+            a, b = c, a
+        o = self.orient_p(a, b, x, y)
+        if o > 0.0:
+            return True
+        if o < 0.0:
+            return False
+        return self.strictly_between(a, b, x, y)
+
+    cdef void circumcentre(self, int t, double* cx, double* cy) noexcept nogil:
+        cdef int a = self.tv[3 * t], b = self.tv[3 * t + 1], c = self.tv[3 * t + 2]
+        cdef double ax = self.xy[2 * a], ay = self.xy[2 * a + 1]
+        cdef double bx = self.xy[2 * b] - ax, by = self.xy[2 * b + 1] - ay
+        cdef double qx = self.xy[2 * c] - ax, qy = self.xy[2 * c + 1] - ay
+        cdef double d = 2.0 * (bx * qy - by * qx)
+        cdef double b2 = bx * bx + by * by, c2 = qx * qx + qy * qy
+        cx[0] = ax + (qy * b2 - by * c2) / d
+        cy[0] = ay + (bx * c2 - qx * b2) / d
+
+    cdef unsigned int random_bits(self) noexcept nogil:
+        self.rng ^= self.rng << 13
+        self.rng ^= self.rng >> 7
+        self.rng ^= self.rng << 17
+        return <unsigned int>(self.rng >> 32)
+
+    cdef int locate(self, double x, double y, int start) noexcept nogil:
+        """A triangle whose closure contains (x, y), or a ghost in conflict with it.
+
+        Sets ``dup_vertex`` to the vertex at (x, y) when there is one, else -1.
+        """
+        cdef int t = start, prev = -1, i, j, r, n, k, a, b, steps = 0
+        cdef int limit = MAX_WALK_FACTOR * self.nt + 64
+        cdef bint moved
+        self.dup_vertex = -1
+        if t < 0 or t >= self.nt or (self.tf[t] & T_DEAD):
+            t = self.last_tri
+        if self.is_ghost(t):
+            k = 0 if self.tv[3 * t] == INF else (1 if self.tv[3 * t + 1] == INF else 2)
+            t = self.tn[3 * t + k] // 3
+        while True:
+            steps += 1
+            if steps > limit:
+                return self.locate_by_scan(x, y)
+            moved = False
+            r = <int>(self.random_bits() % 3)
+            for j in range(3):
+                i = (r + j) % 3
+                n = self.tn[3 * t + i] // 3
+                if n == prev:
+                    continue
+                a = self.tv[3 * t + nxt(i)]
+                b = self.tv[3 * t + prv(i)]
+                if self.orient_p(a, b, x, y) < 0.0:
+                    prev = t
+                    t = n
+                    moved = True
+                    break
+            if not moved:
+                break
+            if self.is_ghost(t):
+                return t
+        for i in range(3):
+            a = self.tv[3 * t + i]
+            if self.xy[2 * a] == x and self.xy[2 * a + 1] == y:
+                self.dup_vertex = a
+        return t
+
+    cdef int locate_by_scan(self, double x, double y) noexcept nogil:
+        cdef int t, i, a, b
+        cdef bint inside
+        for t in range(self.nt):
+            if (self.tf[t] & T_DEAD) or self.is_ghost(t):
+                continue
+            inside = True
+            for i in range(3):
+                a = self.tv[3 * t + nxt(i)]
+                b = self.tv[3 * t + prv(i)]
+                if self.orient_p(a, b, x, y) < 0.0:
+                    inside = False
+                    break
+            if inside:
+                for i in range(3):
+                    a = self.tv[3 * t + i]
+                    if self.xy[2 * a] == x and self.xy[2 * a + 1] == y:
+                        self.dup_vertex = a
+                return t
+        for t in range(self.nt):
+            if not (self.tf[t] & T_DEAD) and self.is_ghost(t) and self.in_conflict(t, x, y):
+                return t
+        return self.last_tri
+
+    # ------------------------------------------------------------------ insertion
+
+    cdef int grow_cavity(self, int seed, double x, double y) noexcept nogil:
+        """Collect the cavity of (x, y) from seed; returns the number of border edges or -1.
+
+        Triangles stamped ``epoch + 1`` were found not to be star-shaped from the point and are
+        kept out of the cavity.
+        """
+        cdef int n_stack = 0, n_cav = 0, n_border = 0, c, i, e, n
+        cdef unsigned int mark = self.epoch
+        if self.reserve_int(&self.stack, &self.stack_cap, 16) != 0:
+            return -1
+        self.stack[n_stack] = seed
+        n_stack += 1
+        self.tmark[seed] = mark
+        while n_stack > 0:
+            n_stack -= 1
+            c = self.stack[n_stack]
+            if self.reserve_int(&self.cavity, &self.cavity_cap, n_cav + 1) != 0:
+                return -1
+            self.cavity[n_cav] = c
+            n_cav += 1
+            for i in range(3):
+                e = 3 * c + i
+                n = self.tn[e] // 3
+                if self.tmark[n] == mark:
+                    continue
+                if (self.tc[e] != 0 or (self.tf[n] & (T_PROTECTED | T_OUTSIDE))
+                        or self.tmark[n] == mark + 1 or not self.in_conflict(n, x, y)):
+                    if self.reserve_int(&self.border, &self.border_cap, n_border + 1) != 0:
+                        return -1
+                    self.border[n_border] = e
+                    n_border += 1
+                else:
+                    self.tmark[n] = mark
+                    if self.reserve_int(&self.stack, &self.stack_cap, n_stack + 1) != 0:
+                        return -1
+                    self.stack[n_stack] = n
+                    n_stack += 1
+        self.err_info = n_cav
+        return n_border
+
+    cdef int insert(self, double x, double y, int start) noexcept nogil:
+        cdef int t, i, e, c, a, b, n_border, n_cav, v, T, T2, inf_slot, bad, attempts
+        cdef int* info
+        t = self.locate(x, y, start)
+        if self.dup_vertex >= 0:
+            return INSERT_DUPLICATE
+        if self.tf[t] & T_OUTSIDE:
+            return INSERT_OUTSIDE
+        if self.tf[t] & T_PROTECTED:
+            return INSERT_BLOCKED
+        if not self.is_ghost(t):
+            for i in range(3):
+                if self.tc[3 * t + i] != 0:
+                    a = self.tv[3 * t + nxt(i)]
+                    b = self.tv[3 * t + prv(i)]
+                    if self.orient_p(a, b, x, y) == 0.0:
+                        return INSERT_ON_CONSTRAINT
+        if self.reserve_vertices(self.nv + 1) != 0:
+            return INSERT_NO_MEMORY
+        attempts = 0
+        while True:
+            # Stamps: epoch = in cavity, epoch + 1 = excluded. Advance by two per attempt round.
+            if attempts == 0:
+                self.epoch += 2
+                if self.epoch >= 4000000000U:
+                    memset(self.tmark, 0, self.nt_cap * sizeof(unsigned int))
+                    self.epoch = 2
+            n_border = self.grow_cavity(t, x, y)
+            if n_border < 0:
+                return INSERT_NO_MEMORY
+            n_cav = self.err_info
+            bad = -1
+            for i in range(n_border):
+                e = self.border[i]
+                c = e // 3
+                a = self.tv[3 * c + nxt(e % 3)]
+                b = self.tv[3 * c + prv(e % 3)]
+                if a != INF and b != INF and self.orient_p(a, b, x, y) <= 0.0:
+                    bad = c
+                    break
+            if bad < 0:
+                break
+            if bad == t:
+                return INSERT_BLOCKED
+            # Constraints or protected cells cut the cavity so that it is not star-shaped from
+            # the point: keep the offending triangle out and grow again. Clear the cavity stamps.
+            for i in range(n_cav):
+                if self.tmark[self.cavity[i]] == self.epoch:
+                    self.tmark[self.cavity[i]] = 0
+            self.tmark[bad] = self.epoch + 1
+            attempts += 1
+            if attempts > n_cav + 8:
+                return INSERT_BLOCKED
+        # Everything is checked: from here on the insertion cannot fail except for memory.
+        if self.reserve_triangles(self.nt + n_border) != 0:
+            return INSERT_NO_MEMORY
+        if self.reserve_int(&self.queue, &self.queue_cap, 4 * n_border) != 0:
+            return INSERT_NO_MEMORY
+        if self.reserve_int(&self.free_slots, &self.free_cap, self.n_free + n_cav) != 0:
+            return INSERT_NO_MEMORY
+        info = self.queue
+        for i in range(n_border):
+            e = self.border[i]
+            c = e // 3
+            info[4 * i] = self.tv[3 * c + nxt(e % 3)]
+            info[4 * i + 1] = self.tv[3 * c + prv(e % 3)]
+            info[4 * i + 2] = self.tn[e]
+            info[4 * i + 3] = self.tc[e]
+        for i in range(n_cav):
+            self.free_triangle(self.cavity[i])
+        v = self.nv
+        self.nv += 1
+        self.xy[2 * v] = x
+        self.xy[2 * v + 1] = y
+        inf_slot = -1
+        for i in range(n_border):
+            T = self.new_triangle()
+            a = info[4 * i]
+            b = info[4 * i + 1]
+            self.tv[3 * T] = a
+            self.tv[3 * T + 1] = b
+            self.tv[3 * T + 2] = v
+            e = info[4 * i + 2]
+            self.tn[3 * T + 2] = e
+            self.tn[e] = 3 * T + 2
+            self.tc[3 * T + 2] = info[4 * i + 3]
+            if a == INF:
+                inf_slot = T
+            else:
+                self.vscratch[a] = T
+                self.vtri[a] = T
+            info[4 * i] = T
+        for i in range(n_border):
+            T = info[4 * i]
+            b = self.tv[3 * T + 1]
+            T2 = inf_slot if b == INF else self.vscratch[b]
+            self.tn[3 * T] = 3 * T2 + 1
+            self.tn[3 * T2 + 1] = 3 * T
+            if b != INF and self.tv[3 * T] != INF:
+                self.last_tri = T
+        self.vtri[v] = self.last_tri
+        return v
+
+    # ------------------------------------------------------------------ edges and flips
+
+    cdef int find_edge(self, int a, int b) noexcept nogil:
+        """Edge code 3t+i of the edge from a to b (a, b in t's counter-clockwise order), or -1."""
+        cdef int t0 = self.vtri[a], t = t0, k, guard = 0
+        while True:
+            k = 0 if self.tv[3 * t] == a else (1 if self.tv[3 * t + 1] == a else 2)
+            if self.tv[3 * t + nxt(k)] == b:
+                return 3 * t + prv(k)
+            t = self.tn[3 * t + nxt(k)] // 3
+            guard += 1
+            if t == t0 or guard > self.nt:
+                return -1
+
+    cdef bint flippable(self, int t, int i) noexcept nogil:
+        cdef int e = self.tn[3 * t + i], t2 = e // 3, j = e % 3
+        cdef int p = self.tv[3 * t + i], a = self.tv[3 * t + nxt(i)], b = self.tv[3 * t + prv(i)]
+        cdef int w = self.tv[3 * t2 + j]
+        if p == INF or a == INF or b == INF or w == INF:
+            return False
+        return self.orient_v(p, a, w) > 0.0 and self.orient_v(p, w, b) > 0.0
+
+    cdef int flip(self, int t, int i) noexcept nogil:
+        """Flip the edge opposite vertex i of t; t becomes (p, a, w), its neighbour (p, w, b)."""
+        cdef int e = self.tn[3 * t + i], t2 = e // 3, j = e % 3
+        cdef int p = self.tv[3 * t + i], a = self.tv[3 * t + nxt(i)], b = self.tv[3 * t + prv(i)]
+        cdef int w = self.tv[3 * t2 + j]
+        cdef int n_bp = self.tn[3 * t + nxt(i)], c_bp = self.tc[3 * t + nxt(i)]
+        cdef int n_pa = self.tn[3 * t + prv(i)], c_pa = self.tc[3 * t + prv(i)]
+        cdef int n_aw = self.tn[3 * t2 + nxt(j)], c_aw = self.tc[3 * t2 + nxt(j)]
+        cdef int n_wb = self.tn[3 * t2 + prv(j)], c_wb = self.tc[3 * t2 + prv(j)]
+        # t = (p, a, w): edge 0 a->w, edge 1 w->p (shared), edge 2 p->a
+        self.tv[3 * t] = p
+        self.tv[3 * t + 1] = a
+        self.tv[3 * t + 2] = w
+        self.tn[3 * t] = n_aw
+        self.tc[3 * t] = c_aw
+        self.tn[n_aw] = 3 * t
+        self.tn[3 * t + 1] = 3 * t2 + 2
+        self.tc[3 * t + 1] = 0
+        self.tn[3 * t + 2] = n_pa
+        self.tc[3 * t + 2] = c_pa
+        self.tn[n_pa] = 3 * t + 2
+        # t2 = (p, w, b): edge 0 w->b, edge 1 b->p, edge 2 p->w (shared)
+        self.tv[3 * t2] = p
+        self.tv[3 * t2 + 1] = w
+        self.tv[3 * t2 + 2] = b
+        self.tn[3 * t2] = n_wb
+        self.tc[3 * t2] = c_wb
+        self.tn[n_wb] = 3 * t2
+        self.tn[3 * t2 + 1] = n_bp
+        self.tc[3 * t2 + 1] = c_bp
+        self.tn[n_bp] = 3 * t2 + 1
+        self.tn[3 * t2 + 2] = 3 * t + 1
+        self.tc[3 * t2 + 2] = 0
+        if p != INF:
+            self.vtri[p] = t
+        if a != INF:
+            self.vtri[a] = t
+        if w != INF:
+            self.vtri[w] = t
+        if b != INF:
+            self.vtri[b] = t2
+        return t2
+
+    cdef bint locally_delaunay(self, int t, int i) noexcept nogil:
+        cdef int e = self.tn[3 * t + i], t2 = e // 3
+        cdef int a = self.tv[3 * t], b = self.tv[3 * t + 1], c = self.tv[3 * t + 2]
+        cdef int w = self.tv[3 * t2 + e % 3]
+        if self.tc[3 * t + i] != 0:
+            return True
+        if (self.tf[t] | self.tf[t2]) & (T_PROTECTED | T_OUTSIDE):
+            return True
+        if self.is_ghost(t) or self.is_ghost(t2):
+            return True
+        return incircle(self.xy[2 * a], self.xy[2 * a + 1], self.xy[2 * b], self.xy[2 * b + 1],
+                        self.xy[2 * c], self.xy[2 * c + 1],
+                        self.xy[2 * w], self.xy[2 * w + 1]) <= 0.0
+
+    cdef void legalize(self, int n_edges) noexcept nogil:
+        """Lawson flips from the edge codes in queue[0:n_edges] until all are locally Delaunay."""
+        cdef int n = n_edges, e, t, i, t2, guard = 0
+        while n > 0:
+            n -= 1
+            e = self.queue[n]
+            t = e // 3
+            i = e % 3
+            if self.tf[t] & T_DEAD:
+                continue
+            if self.locally_delaunay(t, i) or not self.flippable(t, i):
+                continue
+            guard += 1
+            if guard > 64 * (self.nt + 16):
+                return
+            t2 = self.flip(t, i)
+            if self.reserve_int(&self.queue, &self.queue_cap, n + 4) != 0:
+                return
+            # the four outer edges of the quad
+            self.queue[n] = 3 * t
+            self.queue[n + 1] = 3 * t + 2
+            self.queue[n + 2] = 3 * t2
+            self.queue[n + 3] = 3 * t2 + 1
+            n += 4
+
+    cdef int insert_segment(self, int a, int b, int cid) noexcept nogil:
+        cdef int e, t0, t, k, c, d, n, y, guard, n_cross = 0, n_new, head, j, tt, i
+        cdef int x2, y2, tries
+        cdef double oc, od, oy
+        e = self.find_edge(a, b)
+        if e < 0:
+            e = self.find_edge(b, a)
+        if e >= 0:
+            self.tc[e] = cid
+            self.tc[self.tn[e]] = cid
+            return SEGMENT_OK
+        # Find the triangle of a's fan that the segment leaves a through.
+        t0 = self.vtri[a]
+        t = t0
+        guard = 0
+        while True:
+            k = 0 if self.tv[3 * t] == a else (1 if self.tv[3 * t + 1] == a else 2)
+            c = self.tv[3 * t + nxt(k)]
+            d = self.tv[3 * t + prv(k)]
+            if c != INF and d != INF:
+                oc = self.orient_v(a, b, c)
+                od = self.orient_v(a, b, d)
+                if oc == 0.0 and self.strictly_between(a, b, self.xy[2 * c], self.xy[2 * c + 1]):
+                    self.err_info = c
+                    return SEGMENT_TOUCHES
+                if oc < 0.0 and od > 0.0:
+                    break
+            t = self.tn[3 * t + nxt(k)] // 3
+            guard += 1
+            if t == t0 or guard > self.nt:
+                return SEGMENT_STUCK
+        # Walk to b, collecting the crossed edges as vertex pairs (c right of a->b, d left).
+        while True:
+            if self.tc[3 * t + k] != 0:
+                self.err_info = self.tc[3 * t + k]
+                return SEGMENT_CROSSES
+            if self.tf[t] & T_PROTECTED:
+                return SEGMENT_BLOCKED
+            if self.reserve_int(&self.stack, &self.stack_cap, 2 * n_cross + 2) != 0:
+                return SEGMENT_NO_MEMORY
+            self.stack[2 * n_cross] = c
+            self.stack[2 * n_cross + 1] = d
+            n_cross += 1
+            e = self.tn[3 * t + k]
+            t = e // 3
+            j = e % 3
+            if self.tf[t] & T_PROTECTED:
+                return SEGMENT_BLOCKED
+            y = self.tv[3 * t + j]
+            if y == b:
+                break
+            if y == INF:
+                return SEGMENT_STUCK
+            oy = self.orient_v(a, b, y)
+            if oy == 0.0:
+                self.err_info = y
+                return SEGMENT_TOUCHES
+            # t = (y, d, c): continue across the edge of t that the segment leaves through
+            if oy < 0.0:
+                c = y
+                k = nxt(j)      # edge (y -> ... ) opposite d? edge opposite tv[j+1] = d: c'=y, d
+            else:
+                d = y
+                k = prv(j)      # edge opposite c
+        # Sloan's recovery: flip crossing edges whose quad is convex, requeue the others.
+        head = 0
+        n_new = 0
+        tries = 0
+        while head < n_cross:
+            c = self.stack[2 * head]
+            d = self.stack[2 * head + 1]
+            head += 1
+            tries += 1
+            if tries > 64 * (n_cross + 16) + 4096:
+                return SEGMENT_STUCK
+            e = self.find_edge(c, d)
+            if e < 0:
+                e = self.find_edge(d, c)
+                if e < 0:
+                    return SEGMENT_STUCK
+            t = e // 3
+            i = e % 3
+            if not self.flippable(t, i):
+                if self.reserve_int(&self.stack, &self.stack_cap, 2 * n_cross + 2) != 0:
+                    return SEGMENT_NO_MEMORY
+                self.stack[2 * n_cross] = c
+                self.stack[2 * n_cross + 1] = d
+                n_cross += 1
+                continue
+            tt = self.flip(t, i)
+            # new diagonal: t = (p, a', w), shared edge is t's edge 1 (w -> p)
+            x2 = self.tv[3 * t]
+            y2 = self.tv[3 * t + 2]
+            if (x2 != a and x2 != b and y2 != a and y2 != b and
+                    self.orient_v(a, b, x2) * self.orient_v(a, b, y2) < 0.0):
+                if self.reserve_int(&self.stack, &self.stack_cap, 2 * n_cross + 2) != 0:
+                    return SEGMENT_NO_MEMORY
+                self.stack[2 * n_cross] = x2
+                self.stack[2 * n_cross + 1] = y2
+                n_cross += 1
+            else:
+                if self.reserve_int(&self.cavity, &self.cavity_cap, 2 * n_new + 2) != 0:
+                    return SEGMENT_NO_MEMORY
+                self.cavity[2 * n_new] = x2
+                self.cavity[2 * n_new + 1] = y2
+                n_new += 1
+        e = self.find_edge(a, b)
+        if e < 0:
+            e = self.find_edge(b, a)
+            if e < 0:
+                return SEGMENT_STUCK
+        self.tc[e] = cid
+        self.tc[self.tn[e]] = cid
+        # Restore the constrained Delaunay property around the new edges.
+        if self.reserve_int(&self.queue, &self.queue_cap, n_new + 4) != 0:
+            return SEGMENT_NO_MEMORY
+        j = 0
+        for i in range(n_new):
+            e = self.find_edge(self.cavity[2 * i], self.cavity[2 * i + 1])
+            if e >= 0:
+                self.queue[j] = e
+                j += 1
+        self.legalize(j)
+        return SEGMENT_OK
+
+    # ------------------------------------------------------------------ removal
+
+    cdef int vertex_degree(self, int v) noexcept nogil:
+        cdef int t0 = self.vtri[v], t = t0, k, n = 0
+        while True:
+            k = 0 if self.tv[3 * t] == v else (1 if self.tv[3 * t + 1] == v else 2)
+            n += 1
+            t = self.tn[3 * t + nxt(k)] // 3
+            if t == t0 or n > self.nt:
+                return n
+
+    cdef int remove_vertex(self, int v) noexcept nogil:
+        """Remove an interior, unconstrained vertex whose fan is free; 0 on success, -1 if refused.
+
+        Flips reduce its degree to three (flipping only edges whose quad is convex keeps the
+        triangulation valid), the last three triangles merge, and Lawson flips restore Delaunay.
+        """
+        cdef int t0, t, k, deg, guard = 0, e, n0, n1, n2, c0, c1, c2, ta, tb, tcx
+        cdef int r0, r1, r2, i
+        cdef bint done
+        if v < 0 or v >= self.nv or self.vtri[v] < 0:
+            return -1
+        t0 = self.vtri[v]
+        t = t0
+        while True:
+            if self.is_ghost(t) or (self.tf[t] & (T_PROTECTED | T_OUTSIDE | T_DEAD)):
+                return -1
+            k = 0 if self.tv[3 * t] == v else (1 if self.tv[3 * t + 1] == v else 2)
+            if self.tc[3 * t + nxt(k)] != 0 or self.tc[3 * t + prv(k)] != 0:
+                return -1
+            t = self.tn[3 * t + nxt(k)] // 3
+            guard += 1
+            if t == t0:
+                break
+            if guard > self.nt:
+                return -1
+        deg = guard
+        guard = 0
+        while deg > 3:
+            guard += 1
+            if guard > 4 * deg * deg + 64:
+                return -1
+            done = False
+            t0 = self.vtri[v]
+            t = t0
+            while True:
+                k = 0 if self.tv[3 * t] == v else (1 if self.tv[3 * t + 1] == v else 2)
+                # the edge v -> tv[k+1] is edge prv(k) of t
+                if self.flippable(t, prv(k)):
+                    self.flip(t, prv(k))
+                    done = True
+                    break
+                t = self.tn[3 * t + nxt(k)] // 3
+                if t == t0:
+                    break
+            if not done:
+                return -1
+            deg -= 1
+            # flip() moved vtri[v]; it still points at a live triangle around v
+        # Merge the three triangles (v, r0, r1), (v, r1, r2), (v, r2, r0) into (r0, r1, r2).
+        ta = self.vtri[v]
+        k = 0 if self.tv[3 * ta] == v else (1 if self.tv[3 * ta + 1] == v else 2)
+        r0 = self.tv[3 * ta + nxt(k)]
+        r1 = self.tv[3 * ta + prv(k)]
+        tb = self.tn[3 * ta + nxt(k)] // 3     # across v-r1... see fan order
+        tcx = self.tn[3 * ta + prv(k)] // 3
+        # ta = (v, r0, r1): outer edge r0->r1 is edge k. The neighbour across edge prv(k)
+        # (v->r0) holds r2 too: it is (v, r2, r0). The one across nxt(k) (r1->v) is (v, r1, r2).
+        e = 3 * tcx + (0 if self.tv[3 * tcx] == v else (1 if self.tv[3 * tcx + 1] == v else 2))
+        r2 = self.tv[3 * tcx + nxt(e % 3)]
+        n0 = self.tn[3 * ta + k]
+        c0 = self.tc[3 * ta + k]
+        e = 3 * tb + (0 if self.tv[3 * tb] == v else (1 if self.tv[3 * tb + 1] == v else 2))
+        n1 = self.tn[e]        # edge opposite v in tb: r1 -> r2
+        c1 = self.tc[e]
+        e = 3 * tcx + (0 if self.tv[3 * tcx] == v else (1 if self.tv[3 * tcx + 1] == v else 2))
+        n2 = self.tn[e]        # r2 -> r0
+        c2 = self.tc[e]
+        self.free_triangle(tb)
+        self.free_triangle(tcx)
+        self.tv[3 * ta] = r1
+        self.tv[3 * ta + 1] = r2
+        self.tv[3 * ta + 2] = r0
+        # edge 0: r2 -> r0, edge 1: r0 -> r1, edge 2: r1 -> r2
+        self.tn[3 * ta] = n2
+        self.tc[3 * ta] = c2
+        self.tn[n2] = 3 * ta
+        self.tn[3 * ta + 1] = n0
+        self.tc[3 * ta + 1] = c0
+        self.tn[n0] = 3 * ta + 1
+        self.tn[3 * ta + 2] = n1
+        self.tc[3 * ta + 2] = c1
+        self.tn[n1] = 3 * ta + 2
+        self.vtri[r0] = ta
+        self.vtri[r1] = ta
+        self.vtri[r2] = ta
+        self.vtri[v] = -1
+        self.last_tri = ta
+        # Lawson flips around the re-triangulated star: its edges reachable from ta.
+        if self.reserve_int(&self.queue, &self.queue_cap, 3) != 0:
+            return 0
+        self.queue[0] = 3 * ta
+        self.queue[1] = 3 * ta + 1
+        self.queue[2] = 3 * ta + 2
+        self.legalize(3)
+        return 0
+
+    # ------------------------------------------------------------------ Python API
+
+    def insert_points(self, points, bint spatial_sort=True):
+        """Insert points; returns, for each input point, its vertex id (or the duplicate's).
+
+        Parameters
+        ----------
+        points : (N, 2) array_like of float
+            Coordinates; must be finite.
+        spatial_sort : bool
+            Insert along a Hilbert curve (fast walks); the returned ids refer to input order.
+        """
+        cdef cnp.ndarray[cnp.float64_t, ndim=2, mode="c"] pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
+        cdef Py_ssize_t n = pts.shape[0], i
+        cdef cnp.ndarray[cnp.int64_t, ndim=1] order
+        cdef cnp.ndarray[cnp.int64_t, ndim=1] ids = np.full(n, -1, dtype=np.int64)
+        cdef int r, hint = -1
+        if n == 0:
+            return ids
+        if not np.all(np.isfinite(pts)):
+            raise TriangulationError("points must be finite")
+        order = hilbert_order(pts) if spatial_sort else np.arange(n, dtype=np.int64)
+        i = 0
+        if self.n_live == 0:
+            i = self._bootstrap(pts, order, ids)
+        with nogil:
+            while i < n:
+                if ids[order[i]] < 0:
+                    r = self.insert(pts[order[i], 0], pts[order[i], 1], hint)
+                    if r >= 0:
+                        ids[order[i]] = r
+                        hint = self.vtri[r]
+                    elif r == INSERT_DUPLICATE:
+                        ids[order[i]] = self.dup_vertex
+                    elif r == INSERT_NO_MEMORY:
+                        break
+                    else:
+                        ids[order[i]] = r - 10
+                i += 1
+        if i < n:
+            raise MemoryError("triangulation kernel ran out of memory")
+        bad = np.flatnonzero(ids < -1)
+        if bad.size:
+            k = int(bad[0])
+            raise TriangulationError(
+                f"point {k} ({pts[k, 0]!r}, {pts[k, 1]!r}) could not be inserted "
+                f"({_insert_reason(int(ids[k]) + 10)})")
+        return ids
+
+    cdef Py_ssize_t _bootstrap(self, double[:, ::1] pts, long long[:] order, long long[:] ids) except -1:
+        """First real triangle and its three ghosts, from the first non-collinear points."""
+        cdef Py_ssize_t n = pts.shape[0], i, i0 = order[0], i1 = -1, i2 = -1
+        cdef int a, b, c, T, g, k, m, q
+        cdef int tris[4]
+        for i in range(1, n):
+            if pts[order[i], 0] != pts[i0, 0] or pts[order[i], 1] != pts[i0, 1]:
+                i1 = order[i]
+                break
+        if i1 >= 0:
+            for i in range(1, n):
+                if orient2d(pts[i0, 0], pts[i0, 1], pts[i1, 0], pts[i1, 1],
+                            pts[order[i], 0], pts[order[i], 1]) != 0.0:
+                    i2 = order[i]
+                    break
+        if i2 < 0:
+            raise TriangulationError("all points are collinear: no triangulation exists")
+        if self.reserve_vertices(3) != 0 or self.reserve_triangles(4) != 0:
+            raise MemoryError()
+        for k, i in enumerate((i0, i1, i2)):
+            self.xy[2 * k] = pts[i, 0]
+            self.xy[2 * k + 1] = pts[i, 1]
+            ids[i] = k
+        self.nv = 3
+        a, b, c = 0, 1, 2
+        if self.orient_v(0, 1, 2) < 0.0:
+            b, c = 2, 1
+        T = self.new_triangle()
+        self.tv[3 * T] = a
+        self.tv[3 * T + 1] = b
+        self.tv[3 * T + 2] = c
+        tris[0] = T
+        for k, (p, q) in enumerate(((c, b), (a, c), (b, a))):
+            g = self.new_triangle()
+            self.tv[3 * g] = p
+            self.tv[3 * g + 1] = q
+            self.tv[3 * g + 2] = INF
+            tris[k + 1] = g
+        # link every edge with its reversed twin
+        for k in range(4):
+            for m in range(3):
+                for g in range(4):
+                    if g == k:
+                        continue
+                    for q in range(3):
+                        if (self.tv[3 * tris[g] + nxt(q)] == self.tv[3 * tris[k] + prv(m)] and
+                                self.tv[3 * tris[g] + prv(q)] == self.tv[3 * tris[k] + nxt(m)]):
+                            self.tn[3 * tris[k] + m] = 3 * tris[g] + q
+        self.vtri[a] = T
+        self.vtri[b] = T
+        self.vtri[c] = T
+        self.last_tri = T
+        # the rest of the input is inserted from the start of the order
+        return 0
+
+    def insert_segments(self, segments, curve_ids):
+        """Recover constrained segments between existing vertices (no Steiner points).
+
+        Parameters
+        ----------
+        segments : (S, 2) array_like of int
+            Vertex ids.
+        curve_ids : (S,) array_like of int
+            Non-negative curve id of each segment, stored on its edge.
+
+        Raises
+        ------
+        TriangulationError
+            With attributes ``segment`` (index), ``reason`` (``"crosses"``, ``"touches"``,
+            ``"blocked"``, ``"stuck"``) and ``other`` (the crossed curve id or the vertex touched).
+        """
+        cdef cnp.ndarray[cnp.int64_t, ndim=2] segs = np.ascontiguousarray(segments, dtype=np.int64).reshape(-1, 2)
+        cdef cnp.ndarray[cnp.int64_t, ndim=1] cids = np.ascontiguousarray(curve_ids, dtype=np.int64).reshape(-1)
+        cdef Py_ssize_t s
+        cdef int r = 0
+        if segs.shape[0] != cids.shape[0]:
+            raise ValueError("segments and curve_ids differ in length")
+        for s in range(segs.shape[0]):
+            if not (0 <= segs[s, 0] < self.nv and 0 <= segs[s, 1] < self.nv) or segs[s, 0] == segs[s, 1]:
+                raise ValueError(f"segment {s} has invalid vertex ids {segs[s, 0]}, {segs[s, 1]}")
+            with nogil:
+                r = self.insert_segment(<int>segs[s, 0], <int>segs[s, 1], <int>cids[s] + 1)
+            if r != SEGMENT_OK:
+                reason = {SEGMENT_CROSSES: "crosses", SEGMENT_TOUCHES: "touches",
+                          SEGMENT_BLOCKED: "blocked", SEGMENT_NO_MEMORY: "memory"}.get(r, "stuck")
+                other = self.err_info - 1 if r == SEGMENT_CROSSES else self.err_info
+                err = TriangulationError(
+                    f"segment {s} ({segs[s, 0]}-{segs[s, 1]}) {reason} "
+                    + (f"curve {other}" if r == SEGMENT_CROSSES else f"vertex {other}"))
+                err.segment = int(s)
+                err.reason = reason
+                err.other = int(other)
+                raise err
+
+    def classify(self, loop_curves=None):
+        """Flag triangles outside the fluid by even-odd nesting of the constrained loops.
+
+        Parameters
+        ----------
+        loop_curves : sequence of bool, optional
+            ``loop_curves[cid]`` is True when crossing an edge of curve ``cid`` enters or leaves the
+            fluid; False for curves inside the fluid (wakes). Default: every constrained edge.
+        """
+        cdef cnp.ndarray[cnp.uint8_t, ndim=1] toggles
+        cdef int n_curves, t, i, e, n, head = 0, tail = 0, c
+        cdef unsigned char parity
+        cdef unsigned char* par
+        n_curves = 0
+        for t in range(self.nt):
+            if not (self.tf[t] & T_DEAD):
+                for i in range(3):
+                    n_curves = max(n_curves, self.tc[3 * t + i])
+        toggles = np.ones(n_curves + 1, dtype=np.uint8)
+        toggles[0] = 0
+        if loop_curves is not None:
+            lc = np.asarray(loop_curves, dtype=bool)
+            for c in range(1, n_curves + 1):
+                toggles[c] = 1 if (c - 1 < lc.shape[0] and lc[c - 1]) else 0
+        par = <unsigned char*>malloc(self.nt * sizeof(unsigned char) + 1)
+        if par == NULL or self.reserve_int(&self.stack, &self.stack_cap, self.nt + 1) != 0:
+            free(par)
+            raise MemoryError()
+        memset(par, 255, self.nt)
+        for t in range(self.nt):
+            if not (self.tf[t] & T_DEAD) and self.is_ghost(t):
+                par[t] = 0
+                self.stack[tail] = t
+                tail += 1
+        while head < tail:
+            t = self.stack[head]
+            head += 1
+            for i in range(3):
+                e = 3 * t + i
+                n = self.tn[e] // 3
+                if par[n] != 255:
+                    continue
+                par[n] = par[t] ^ toggles[self.tc[e]]
+                self.stack[tail] = n
+                tail += 1
+        for t in range(self.nt):
+            if not (self.tf[t] & T_DEAD):
+                if par[t] == 0 or par[t] == 255:
+                    self.tf[t] |= T_OUTSIDE
+                else:
+                    self.tf[t] &= ~T_OUTSIDE
+        free(par)
+        self.classified = True
+        # a live triangle inside the fluid to start walks from
+        for t in range(self.nt):
+            if not (self.tf[t] & (T_DEAD | T_OUTSIDE)):
+                self.last_tri = t
+                break
+
+    def insert_point(self, double x, double y):
+        """Insert one point; returns its vertex id, or a negative ``InsertResult`` code."""
+        cdef int r
+        if self.n_live == 0:
+            raise TriangulationError("insert_points must create the triangulation first")
+        with nogil:
+            r = self.insert(x, y, self.last_tri)
+        if r == INSERT_NO_MEMORY:
+            raise MemoryError()
+        return r
+
+    def remove_point(self, int v):
+        """Remove an interior unconstrained vertex; returns True when it was removed."""
+        return self.remove_vertex(v) == 0
+
+    def protect(self, triangles):
+        """Mark triangles (ids from :meth:`triangle_ids`) as protected."""
+        for t in np.asarray(triangles, dtype=np.int64).reshape(-1):
+            if 0 <= t < self.nt and not (self.tf[t] & T_DEAD):
+                self.tf[t] |= T_PROTECTED
+
+    @property
+    def n_vertices(self):
+        return self.nv
+
+    def points(self):
+        """(nv, 2) copy of the vertex coordinates, in vertex id order."""
+        out = np.empty((self.nv, 2), dtype=np.float64)
+        cdef double[:, ::1] o = out
+        cdef int i
+        for i in range(self.nv):
+            o[i, 0] = self.xy[2 * i]
+            o[i, 1] = self.xy[2 * i + 1]
+        return out
+
+    def triangle_ids(self, bint include_outside=False):
+        """Slot ids of the live finite triangles (inside the fluid only, unless asked)."""
+        cdef int t, m = 0
+        out = np.empty(self.n_live, dtype=np.int64)
+        cdef cnp.int64_t[::1] o = out
+        cdef unsigned char skip = T_DEAD if include_outside else (T_DEAD | T_OUTSIDE)
+        for t in range(self.nt):
+            if not (self.tf[t] & skip) and not self.is_ghost(t):
+                o[m] = t
+                m += 1
+        return out[:m].copy()
+
+    def triangles(self, bint include_outside=False):
+        """(M, 3) vertex ids of the live finite triangles, counter-clockwise."""
+        ids = self.triangle_ids(include_outside)
+        cdef cnp.int64_t[::1] tid = ids
+        out = np.empty((ids.shape[0], 3), dtype=np.int64)
+        cdef cnp.int64_t[:, ::1] o = out
+        cdef Py_ssize_t m
+        for m in range(ids.shape[0]):
+            o[m, 0] = self.tv[3 * tid[m]]
+            o[m, 1] = self.tv[3 * tid[m] + 1]
+            o[m, 2] = self.tv[3 * tid[m] + 2]
+        return out
+
+    def constrained_edges(self):
+        """(E, 3) array of (vertex a, vertex b, curve id) for every constrained edge, once."""
+        rows = []
+        cdef int t, i, a, b
+        for t in range(self.nt):
+            if self.tf[t] & T_DEAD:
+                continue
+            for i in range(3):
+                if self.tc[3 * t + i] != 0:
+                    a = self.tv[3 * t + nxt(i)]
+                    b = self.tv[3 * t + prv(i)]
+                    if a != INF and b != INF and a < b:
+                        rows.append((a, b, self.tc[3 * t + i] - 1))
+        return np.array(rows, dtype=np.int64).reshape(-1, 3)
+
+    def flags(self, triangle_ids):
+        """Per-triangle flag bits (2 protected, 4 outside) for the given slot ids."""
+        ids = np.asarray(triangle_ids, dtype=np.int64)
+        return np.array([self.tf[t] for t in ids], dtype=np.uint8)
+
+    def check(self):
+        """Verify the structure (neighbour symmetry, orientation, vertex fans); raise on error."""
+        cdef int t, i, e, t2, a, b
+        for t in range(self.nt):
+            if self.tf[t] & T_DEAD:
+                continue
+            for i in range(3):
+                e = self.tn[3 * t + i]
+                t2 = e // 3
+                if t2 < 0 or t2 >= self.nt or (self.tf[t2] & T_DEAD):
+                    raise TriangulationError(f"triangle {t} edge {i}: dead neighbour {t2}")
+                if self.tn[e] != 3 * t + i:
+                    raise TriangulationError(f"triangle {t} edge {i}: asymmetric neighbour")
+                a = self.tv[3 * t + nxt(i)]
+                b = self.tv[3 * t + prv(i)]
+                if self.tv[3 * t2 + nxt(e % 3)] != b or self.tv[3 * t2 + prv(e % 3)] != a:
+                    raise TriangulationError(f"triangle {t} edge {i}: neighbour edge mismatch")
+                if self.tc[3 * t + i] != self.tc[e]:
+                    raise TriangulationError(f"triangle {t} edge {i}: constraint mismatch")
+            if not self.is_ghost(t) and self.orient_v(self.tv[3 * t], self.tv[3 * t + 1], self.tv[3 * t + 2]) <= 0.0:
+                raise TriangulationError(f"triangle {t} is not counter-clockwise")
+        for a in range(self.nv):
+            t = self.vtri[a]
+            if t < 0:
+                continue
+            if (self.tf[t] & T_DEAD) or not (self.tv[3 * t] == a or self.tv[3 * t + 1] == a or self.tv[3 * t + 2] == a):
+                raise TriangulationError(f"vertex {a}: stale incident triangle")
+        return True
+
+
+def _insert_reason(int code):
+    return {INSERT_OUTSIDE: "outside the domain", INSERT_ON_CONSTRAINT: "on a constrained edge",
+            INSERT_BLOCKED: "in a protected region"}.get(code, f"code {code}")
+
+
+def hilbert_order(points, int bits=16):
+    """Permutation sorting points along a Hilbert curve over their bounding box."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    cdef Py_ssize_t n = pts.shape[0], i
+    if n == 0:
+        return np.empty(0, dtype=np.int64)
+    lo = pts.min(axis=0)
+    span = float(max((pts.max(axis=0) - lo).max(), 1e-300))
+    side = (1 << bits) - 1
+    q = np.clip(((pts - lo) / span * side), 0, side).astype(np.int64)
+    keys = np.empty(n, dtype=np.uint64)
+    cdef cnp.int64_t[:, ::1] qv = np.ascontiguousarray(q)
+    cdef cnp.uint64_t[::1] kv = keys
+    cdef long long x, y, s, rx, ry, t, nside = 1 << bits
+    cdef unsigned long long d
+    with nogil:
+        for i in range(n):
+            x = qv[i, 0]
+            y = qv[i, 1]
+            d = 0
+            s = nside >> 1
+            while s > 0:
+                rx = 1 if (x & s) else 0
+                ry = 1 if (y & s) else 0
+                d += <unsigned long long>(s * s) * <unsigned long long>((3 * rx) ^ ry)
+                if ry == 0:
+                    if rx == 1:
+                        x = s - 1 - x
+                        y = s - 1 - y
+                    t = x
+                    x = y
+                    y = t
+                s >>= 1
+            kv[i] = d
+    return np.argsort(keys, kind="stable").astype(np.int64)
