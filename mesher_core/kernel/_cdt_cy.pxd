@@ -74,10 +74,11 @@ cdef class Triangulation:
     cdef int locate_by_scan(self, double x, double y) noexcept nogil
     cdef int grow_cavity(self, int seed, double x, double y) noexcept nogil
     cdef bint locally_delaunay(self, int t, int i) noexcept nogil
-    cdef Py_ssize_t _bootstrap(self, double[:, ::1] pts, long long[:] order, long long[:] ids) except -1
+    cdef Py_ssize_t _bootstrap(self, int base, long long[:] order, long long[:] ids) except -1
     cdef bint in_conflict(self, int t, double x, double y) noexcept nogil
     cdef int locate(self, double x, double y, int start) noexcept nogil
     cdef int insert(self, double x, double y, int start) noexcept nogil
+    cdef int insert_vertex(self, int v, int start) noexcept nogil
     cdef int find_edge(self, int a, int b) noexcept nogil
     cdef int flip(self, int t, int i) noexcept nogil
     cdef bint flippable(self, int t, int i) noexcept nogil

@@ -332,8 +332,21 @@ cdef class Triangulation:
         return n_border
 
     cdef int insert(self, double x, double y, int start) noexcept nogil:
-        cdef int t, i, e, c, a, b, n_border, n_cav, v, T, T2, inf_slot, bad, attempts
+        cdef int r
+        if self.reserve_vertices(self.nv + 1) != 0:
+            return INSERT_NO_MEMORY
+        self.xy[2 * self.nv] = x
+        self.xy[2 * self.nv + 1] = y
+        r = self.insert_vertex(self.nv, start)
+        if r >= 0:
+            self.nv += 1
+        return r
+
+    cdef int insert_vertex(self, int v, int start) noexcept nogil:
+        """Insert vertex v, whose coordinates are already stored; returns v or an error code."""
+        cdef int t, i, e, c, a, b, n_border, n_cav, T, T2, inf_slot, bad, attempts
         cdef int* info
+        cdef double x = self.xy[2 * v], y = self.xy[2 * v + 1]
         t = self.locate(x, y, start)
         if self.dup_vertex >= 0:
             return INSERT_DUPLICATE
@@ -348,8 +361,6 @@ cdef class Triangulation:
                     b = self.tv[3 * t + prv(i)]
                     if self.orient_p(a, b, x, y) == 0.0:
                         return INSERT_ON_CONSTRAINT
-        if self.reserve_vertices(self.nv + 1) != 0:
-            return INSERT_NO_MEMORY
         attempts = 0
         while True:
             # Stamps: epoch = in cavity, epoch + 1 = excluded. Advance by two per attempt round.
@@ -401,10 +412,6 @@ cdef class Triangulation:
             info[4 * i + 3] = self.tc[e]
         for i in range(n_cav):
             self.free_triangle(self.cavity[i])
-        v = self.nv
-        self.nv += 1
-        self.xy[2 * v] = x
-        self.xy[2 * v + 1] = y
         inf_slot = -1
         for i in range(n_border):
             T = self.new_triangle()
@@ -786,28 +793,38 @@ cdef class Triangulation:
         cdef Py_ssize_t n = pts.shape[0], i
         cdef cnp.ndarray[cnp.int64_t, ndim=1] order
         cdef cnp.ndarray[cnp.int64_t, ndim=1] ids = np.full(n, -1, dtype=np.int64)
-        cdef int r, hint = -1
+        cdef int r, hint = -1, base
+        cdef Py_ssize_t k
         if n == 0:
             return ids
         if not np.all(np.isfinite(pts)):
             raise TriangulationError("points must be finite")
         order = hilbert_order(pts) if spatial_sort else np.arange(n, dtype=np.int64)
+        base = self.nv
+        if self.reserve_vertices(base + n) != 0:
+            raise MemoryError("triangulation kernel ran out of memory")
+        for i in range(n):
+            self.xy[2 * (base + i)] = pts[i, 0]
+            self.xy[2 * (base + i) + 1] = pts[i, 1]
+            self.vtri[base + i] = -1
+        self.nv = base + n
         i = 0
         if self.n_live == 0:
-            i = self._bootstrap(pts, order, ids)
+            i = self._bootstrap(base, order, ids)
         with nogil:
             while i < n:
-                if ids[order[i]] < 0:
-                    r = self.insert(pts[order[i], 0], pts[order[i], 1], hint)
+                k = order[i]
+                if ids[k] < 0:
+                    r = self.insert_vertex(base + k, hint)
                     if r >= 0:
-                        ids[order[i]] = r
+                        ids[k] = r
                         hint = self.vtri[r]
                     elif r == INSERT_DUPLICATE:
-                        ids[order[i]] = self.dup_vertex
+                        ids[k] = self.dup_vertex
                     elif r == INSERT_NO_MEMORY:
                         break
                     else:
-                        ids[order[i]] = r - 10
+                        ids[k] = r - 10
                 i += 1
         if i < n:
             raise MemoryError("triangulation kernel ran out of memory")
@@ -819,33 +836,32 @@ cdef class Triangulation:
                 f"({_insert_reason(int(ids[k]) + 10)})")
         return ids
 
-    cdef Py_ssize_t _bootstrap(self, double[:, ::1] pts, long long[:] order, long long[:] ids) except -1:
+    cdef Py_ssize_t _bootstrap(self, int base, long long[:] order, long long[:] ids) except -1:
         """First real triangle and its three ghosts, from the first non-collinear points."""
-        cdef Py_ssize_t n = pts.shape[0], i, i0 = order[0], i1 = -1, i2 = -1
-        cdef int a, b, c, T, g, k, m, q
+        cdef Py_ssize_t n = order.shape[0], i, i0 = order[0], i1 = -1, i2 = -1
+        cdef int a, b, c, T, g, k, m, q, p
         cdef int tris[4]
+        cdef double* xy = self.xy
         for i in range(1, n):
-            if pts[order[i], 0] != pts[i0, 0] or pts[order[i], 1] != pts[i0, 1]:
+            k = base + order[i]
+            if xy[2 * k] != xy[2 * (base + i0)] or xy[2 * k + 1] != xy[2 * (base + i0) + 1]:
                 i1 = order[i]
                 break
         if i1 >= 0:
             for i in range(1, n):
-                if orient2d(pts[i0, 0], pts[i0, 1], pts[i1, 0], pts[i1, 1],
-                            pts[order[i], 0], pts[order[i], 1]) != 0.0:
+                if self.orient_v(base + i0, base + i1, base + order[i]) != 0.0:
                     i2 = order[i]
                     break
         if i2 < 0:
             raise TriangulationError("all points are collinear: no triangulation exists")
-        if self.reserve_vertices(3) != 0 or self.reserve_triangles(4) != 0:
+        if self.reserve_triangles(4) != 0:
             raise MemoryError()
-        for k, i in enumerate((i0, i1, i2)):
-            self.xy[2 * k] = pts[i, 0]
-            self.xy[2 * k + 1] = pts[i, 1]
-            ids[i] = k
-        self.nv = 3
-        a, b, c = 0, 1, 2
-        if self.orient_v(0, 1, 2) < 0.0:
-            b, c = 2, 1
+        a, b, c = base + i0, base + i1, base + i2
+        ids[i0] = a
+        ids[i1] = b
+        ids[i2] = c
+        if self.orient_v(a, b, c) < 0.0:
+            b, c = c, b
         T = self.new_triangle()
         self.tv[3 * T] = a
         self.tv[3 * T + 1] = b
@@ -871,7 +887,6 @@ cdef class Triangulation:
         self.vtri[b] = T
         self.vtri[c] = T
         self.last_tri = T
-        # the rest of the input is inserted from the start of the order
         return 0
 
     def insert_segments(self, segments, curve_ids):
