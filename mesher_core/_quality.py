@@ -13,7 +13,8 @@ Definitions used throughout (angles in degrees):
   smaller one (>= 1).
 
 All functions are pure functions of a :class:`~mesher_core.Mesh` and vectorised with
-NumPy: a 10^6-triangle mesh is measured in well under a second.
+NumPy: on a 10^6-triangle mesh :func:`cell_quality` takes ~0.1 s and the full
+:func:`quality` report ~1 s.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 Formatting one Python string per number in a Python loop is what makes naive mesh
 writers slow. Here each chunk of rows is formatted by a single ``%`` operation on a
 template repeated once per row, so the per-number work happens in C; a 10^6-triangle
-mesh formats in about a second. Floats use ``%r`` (shortest repr), which reads back
+mesh formats in about a second per format. Floats use ``%r`` (shortest repr), which reads back
 bit for bit.
 """
 
@@ -30,8 +30,8 @@ def _python_rows(columns: Sequence[np.ndarray], start: int, stop: int) -> list:
 
     ``tolist`` matters: ``%r`` of a NumPy scalar prints ``np.float64(...)``. Columns of
     one dtype are stacked directly; mixed int/float columns go through an object array
-    so each value keeps its own type (``%d`` of a float tag would still work, but
-    ``%r`` of an int coordinate would lose the float look).
+    so that tags stay ints and coordinates stay floats (stacking them in one float
+    array would turn every ``%d`` tag into a float first).
     """
     blocks = [np.asarray(column[start:stop]).reshape(stop - start, -1) for column in columns]
     if len({block.dtype for block in blocks}) == 1:
