@@ -1,0 +1,340 @@
+"""The job queue interface shared by the embedded and the RQ backends."""
+
+from __future__ import annotations
+
+import abc
+import hashlib
+import json
+import os
+import tempfile
+import threading
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, AsyncIterator, Literal, Mapping
+
+import anyio
+import mesher_core
+
+from ..settings import Settings
+from ._results import unpack_mesh
+
+__all__ = [
+    "DURATION_BUCKETS",
+    "JOB_STATUSES",
+    "TERMINAL_STATUSES",
+    "IdempotencyConflict",
+    "JobNotFinished",
+    "JobPage",
+    "JobQueue",
+    "JobRecord",
+    "QueueStats",
+    "ResultCorrupted",
+    "SubmitOutcome",
+]
+
+JobStatus = Literal["queued", "running", "succeeded", "failed", "canceled"]
+JOB_STATUSES: tuple[str, ...] = ("queued", "running", "succeeded", "failed", "canceled")
+TERMINAL_STATUSES = frozenset({"succeeded", "failed", "canceled"})
+#: Upper bounds (seconds) of the job duration histogram, Prometheus style (cumulative).
+DURATION_BUCKETS: tuple[float, ...] = (0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0, 30.0, 60.0, 300.0,
+                                       900.0)
+
+
+class IdempotencyConflict(Exception):
+    """An ``Idempotency-Key`` was reused with a different request."""
+
+    def __init__(self, job_id: str) -> None:
+        super().__init__(job_id)
+        self.job_id = job_id
+
+
+class JobNotFinished(Exception):
+    """The operation needs a finished job (or a succeeded one) and this one is not."""
+
+    def __init__(self, status: str) -> None:
+        super().__init__(status)
+        self.status = status
+
+
+class ResultCorrupted(Exception):
+    """A stored result does not match the checksum recorded when it was written."""
+
+
+@dataclass(frozen=True)
+class JobRecord:
+    """One job as the store knows it.
+
+    ``version`` grows by one at every change of the record, so it is an entity tag and the
+    cursor of the event stream. Times are seconds since the epoch.
+    """
+
+    id: str
+    principal: str
+    engine: str
+    status: str
+    created: float
+    started: float | None = None
+    finished: float | None = None
+    attempts: int = 0
+    progress: Mapping[str, Any] = field(default_factory=dict)
+    error: Mapping[str, Any] | None = None
+    result: Mapping[str, Any] | None = None
+    cancel_requested: bool = False
+    version: int = 1
+    seq: int = 0
+
+    @property
+    def terminal(self) -> bool:
+        """Whether the job has finished (succeeded, failed or canceled)."""
+        return self.status in TERMINAL_STATUSES
+
+
+@dataclass(frozen=True)
+class SubmitOutcome:
+    """What :meth:`JobQueue.submit` did: the job, and whether it was created by this call."""
+
+    job: JobRecord
+    created: bool
+
+
+@dataclass(frozen=True)
+class JobPage:
+    """A page of jobs, newest first, and the opaque cursor of the next page (None at the end)."""
+
+    items: tuple[JobRecord, ...]
+    next_cursor: str | None
+
+
+@dataclass(frozen=True)
+class QueueStats:
+    """Figures for ``/metrics``.
+
+    ``by_status`` counts the jobs the store holds now; ``finished_total`` counts every job that
+    ever finished (by final status) and the histogram covers their run time, so both only grow.
+    """
+
+    by_status: Mapping[str, int]
+    finished_total: Mapping[str, int]
+    duration_buckets: tuple[tuple[float, int], ...]
+    duration_count: int
+    duration_sum: float
+    running_slots: int
+
+
+def fingerprint_request(document: Mapping[str, Any], engine: str) -> str:
+    """Checksum identifying a submission, insensitive to JSON formatting and key order."""
+    canonical = json.dumps({"engine": engine, "geometry": document}, sort_keys=True,
+                           separators=(",", ":"), ensure_ascii=False, allow_nan=False)
+    return hashlib.sha256(canonical.encode("utf-8")).hexdigest()
+
+
+def write_atomically(path: Path, data: bytes) -> str:
+    """Write ``data`` to ``path`` so readers see the old file or the new one, never a part.
+
+    Returns the SHA-256 of ``data``.
+    """
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return hashlib.sha256(data).hexdigest()
+
+
+class JobQueue(abc.ABC):
+    """Stores meshing jobs and runs them.
+
+    Implementations: :class:`service.queue.EmbeddedJobQueue` (SQLite and supervised processes
+    inside the server) and :class:`service.queue.RQJobQueue` (Redis and RQ workers). Every
+    method that takes a ``principal`` only sees that principal's jobs: another principal's job
+    is reported as missing.
+    """
+
+    #: Seconds between two looks at a job while waiting for it to change.
+    poll_interval_s = 0.1
+
+    def __init__(self, settings: Settings) -> None:
+        self.settings = settings
+        self._convert_lock = threading.Lock()
+
+    # Life cycle -------------------------------------------------------------------------------
+    @abc.abstractmethod
+    def start(self) -> None:
+        """Open the store and start running jobs."""
+
+    @abc.abstractmethod
+    def stop(self) -> None:
+        """Stop running jobs (in-flight ones go back to the queue) and close the store."""
+
+    # Jobs -------------------------------------------------------------------------------------
+    @abc.abstractmethod
+    def submit(self, document: Mapping[str, Any], engine: str, *, principal: str,
+               idempotency_key: str | None = None) -> SubmitOutcome:
+        """Queue a validated geometry document for meshing with ``engine``.
+
+        Raises
+        ------
+        IdempotencyConflict
+            ``idempotency_key`` was already used by this principal for another request.
+        """
+
+    @abc.abstractmethod
+    def get(self, job_id: str, principal: str) -> JobRecord | None:
+        """The job, or None when it does not exist (for this principal)."""
+
+    @abc.abstractmethod
+    def list_jobs(self, principal: str, *, limit: int, cursor: str | None = None,
+                  status: str | None = None) -> JobPage:
+        """A page of the principal's jobs, newest first.
+
+        Raises
+        ------
+        ValueError
+            ``cursor`` is not one this queue handed out.
+        """
+
+    @abc.abstractmethod
+    def cancel(self, job_id: str, principal: str) -> JobRecord | None:
+        """Cancel a queued job at once, or ask a running one to stop; None if there is no job."""
+
+    @abc.abstractmethod
+    def delete(self, job_id: str, principal: str) -> bool:
+        """Delete a finished job and its files; False if there is no job.
+
+        Raises
+        ------
+        JobNotFinished
+            The job is queued or running (cancel it first).
+        """
+
+    @abc.abstractmethod
+    def stats(self) -> QueueStats:
+        """Figures for the metrics endpoint."""
+
+    @abc.abstractmethod
+    def check_ready(self) -> dict[str, str]:
+        """Readiness checks: name -> ``"ok"`` or a reason why not."""
+
+    @abc.abstractmethod
+    def _read_result(self, job: JobRecord, name: str) -> bytes:
+        """Bytes of a stored result (``"mesh"`` or ``"report"``) of a succeeded job."""
+
+    @abc.abstractmethod
+    def _cache_dir(self, job_id: str) -> Path:
+        """Local folder where converted meshes of the job are kept."""
+
+    # Results ----------------------------------------------------------------------------------
+    def _verified_result(self, job: JobRecord, name: str) -> bytes:
+        if job.status != "succeeded" or not job.result:
+            raise JobNotFinished(job.status)
+        data = self._read_result(job, name)
+        expected = job.result["files"][name]["sha256"]
+        if hashlib.sha256(data).hexdigest() != expected:
+            raise ResultCorrupted(f"the stored {name} of job {job.id} fails its checksum")
+        return data
+
+    def report(self, job: JobRecord) -> dict[str, Any]:
+        """The quality report of a succeeded job.
+
+        Raises
+        ------
+        JobNotFinished
+            The job has not succeeded.
+        ResultCorrupted
+            The stored report fails its checksum.
+        """
+        return json.loads(self._verified_result(job, "report"))
+
+    def mesh_file(self, job: JobRecord, fmt: str) -> Path:
+        """A file holding the job's mesh in format ``fmt`` (a ``mesher_core.FORMATS`` key).
+
+        Results are stored once in a compact canonical form; each format is written from it on
+        first request and kept beside it.
+
+        Raises
+        ------
+        JobNotFinished
+            The job has not succeeded.
+        ResultCorrupted
+            The stored mesh fails its checksum.
+        """
+        if job.status != "succeeded" or not job.result:
+            raise JobNotFinished(job.status)
+        target = self._cache_dir(job.id) / f"mesh.{fmt}"
+        if target.exists():
+            return target
+        # One conversion at a time: they are CPU bound, and two requests for the same file
+        # should not both pay for it.
+        with self._convert_lock:
+            if target.exists():
+                return target
+            mesh = unpack_mesh(self._verified_result(job, "mesh"))
+            target.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".mesh.{fmt}.", suffix=".tmp")
+            try:
+                with os.fdopen(fd, "wb") as handle:
+                    mesher_core.write_mesh(mesh, handle, fmt)
+                    handle.flush()
+                    os.fsync(handle.fileno())
+                os.replace(tmp, target)
+            except BaseException:
+                try:
+                    os.unlink(tmp)
+                except FileNotFoundError:
+                    pass
+                raise
+        return target
+
+    # Waiting ----------------------------------------------------------------------------------
+    async def wait_for_change(self, job_id: str, principal: str, version: int,
+                              timeout: float) -> JobRecord | None:
+        """The job once its version differs from ``version`` or ``timeout`` s have passed."""
+        with anyio.move_on_after(timeout):
+            while True:
+                job = await anyio.to_thread.run_sync(self.get, job_id, principal)
+                if job is None or job.version != version:
+                    return job
+                await anyio.sleep(self.poll_interval_s)
+        return await anyio.to_thread.run_sync(self.get, job_id, principal)
+
+    async def wait_until_finished(self, job_id: str, principal: str,
+                                  timeout: float) -> JobRecord | None:
+        """The job once it has finished or ``timeout`` s have passed (None if it vanished)."""
+        with anyio.move_on_after(timeout):
+            while True:
+                job = await anyio.to_thread.run_sync(self.get, job_id, principal)
+                if job is None or job.terminal:
+                    return job
+                await anyio.sleep(self.poll_interval_s)
+        return await anyio.to_thread.run_sync(self.get, job_id, principal)
+
+    async def events(self, job_id: str, principal: str, *, since_version: int = 0,
+                     heartbeat_s: float = 15.0) -> AsyncIterator[JobRecord | None]:
+        """Successive versions of the job, until it finishes or disappears.
+
+        Yields the job each time its version changes (first at once when it is newer than
+        ``since_version``), and None when ``heartbeat_s`` passed without a change so the
+        caller can keep its connection alive. Ends after yielding a finished job, or after
+        yielding None when the job was deleted.
+        """
+        version = since_version
+        while True:
+            job = await self.wait_for_change(job_id, principal, version, heartbeat_s)
+            if job is None:
+                return
+            if job.version == version:
+                yield None
+                continue
+            version = job.version
+            yield job
+            if job.terminal:
+                return

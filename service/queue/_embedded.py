@@ -1,0 +1,423 @@
+"""The embedded backend: SQLite job store, and one supervised OS process per running job.
+
+A supervisor thread in the server claims queued jobs (at most ``max_concurrent_jobs`` running
+across every process sharing the data folder), starts a process for each, relays its progress
+into the store, and ends it: normally, on cancellation (asked through a pipe, killed if it does
+not stop within :attr:`_Supervisor.cancel_grace_s`), on timeout (killed), or when it dies (the job
+fails with the reason). Jobs whose supervisor died are recovered by the next one to look.
+"""
+
+from __future__ import annotations
+
+import errno
+import json
+import logging
+import multiprocessing
+import multiprocessing.connection
+import os
+import secrets
+import shutil
+import signal
+import socket
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+from ..problems import problem_body
+from ..settings import Settings
+from ._base import (IdempotencyConflict, JobNotFinished, JobPage, JobQueue, JobRecord, QueueStats,
+                    SubmitOutcome, fingerprint_request, write_atomically)
+from ._runner import job_process_main
+from ._store import JobStore
+
+__all__ = ["EmbeddedJobQueue", "new_job_id"]
+
+_log = logging.getLogger("service.queue")
+
+#: Owner tokens of the supervisors alive in this process (to tell a dead one with our pid).
+_LIVE_TOKENS: set[str] = set()
+_HOST = socket.gethostname()
+
+
+def new_job_id() -> str:
+    """An unguessable job id: 128 random bits, URL safe (22 characters)."""
+    return secrets.token_urlsafe(16)
+
+
+def _owner_is_dead(owner: str | None) -> bool:
+    """Whether the supervisor named ``owner`` (``host:pid:token``) is known to be gone."""
+    if not owner:
+        return True
+    host, _, rest = owner.partition(":")
+    pid_text, _, token = rest.partition(":")
+    if host != _HOST or not pid_text.isdigit():
+        return False  # cannot tell from here: its lease will say
+    pid = int(pid_text)
+    if pid == os.getpid():
+        return token not in _LIVE_TOKENS
+    try:
+        os.kill(pid, 0)
+    except OSError as exc:
+        return exc.errno == errno.ESRCH
+    return False
+
+
+def _describe_exit(exitcode: int | None) -> str:
+    if exitcode is None:
+        return "the job process vanished"
+    if exitcode < 0:
+        try:
+            name = signal.Signals(-exitcode).name
+        except ValueError:
+            name = f"signal {-exitcode}"
+        return f"the job process was killed by {name}"
+    return f"the job process exited with status {exitcode} before reporting a result"
+
+
+@dataclass
+class _RunningJob:
+    job_id: str
+    attempt: int
+    process: Any
+    control: multiprocessing.connection.Connection
+    reports: multiprocessing.connection.Connection
+    deadline: float
+    outcome: tuple[str, dict] | None = None
+    kill_reason: str | None = None
+    cancel_sent_at: float | None = None
+    pending_progress: dict | None = None
+    progress_written_at: float = 0.0
+    latest_progress: dict = field(default_factory=dict)
+    reports_closed: bool = False
+
+
+class _Supervisor:
+    """Runs claimed jobs in processes; one thread, one instance per queue."""
+
+    tick_s = 0.1
+    lease_s = 5.0
+    lease_renew_s = 1.0
+    cancel_grace_s = 0.4
+    progress_interval_s = 0.2
+
+    def __init__(self, queue: "EmbeddedJobQueue") -> None:
+        self.queue = queue
+        self.settings = queue.settings
+        self.store = queue.store
+        self.token = secrets.token_hex(6)
+        self.owner = f"{_HOST}:{os.getpid()}:{self.token}"
+        self.running: dict[str, _RunningJob] = {}
+        self._context = multiprocessing.get_context(self.settings.job_start_method)
+        if self.settings.job_start_method == "forkserver":
+            # Job processes fork from a server that has the mesher imported already.
+            self._context.set_forkserver_preload(["service.queue._runner"])
+        self._stop = threading.Event()
+        self._wake_r, self._wake_w = os.pipe()
+        os.set_blocking(self._wake_r, False)
+        os.set_blocking(self._wake_w, False)
+        self._thread = threading.Thread(target=self._run, name="frod-supervisor", daemon=True)
+        self._last_lease = 0.0
+        self._last_recovery = 0.0
+        self.alive = False
+
+    # Thread control ---------------------------------------------------------------------------
+    def start(self) -> None:
+        _LIVE_TOKENS.add(self.token)
+        self.alive = True
+        self._recover()
+        self._thread.start()
+
+    def wake(self) -> None:
+        try:
+            os.write(self._wake_w, b"\0")
+        except BlockingIOError:
+            pass  # a wake-up is pending already
+
+    def stop(self) -> None:
+        self._stop.set()
+        self.wake()
+        self._thread.join(timeout=10)
+        for job in list(self.running.values()):
+            self._kill(job)
+        for job in list(self.running.values()):
+            job.process.join(timeout=2)
+        requeued = self.store.requeue_owned(self.owner)
+        if requeued:
+            _log.info("returned %d running job(s) to the queue on shutdown", len(requeued))
+        self.running.clear()
+        _LIVE_TOKENS.discard(self.token)
+        os.close(self._wake_r)
+        os.close(self._wake_w)
+        self.alive = False
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self._tick()
+            except Exception:  # noqa: BLE001 - the supervisor must outlive any one bad tick
+                _log.exception("supervisor tick failed")
+                time.sleep(self.tick_s)
+            waitables: list[Any] = [self._wake_r]
+            for job in self.running.values():
+                waitables.append(job.process.sentinel)
+                if not job.reports_closed:
+                    waitables.append(job.reports)
+            multiprocessing.connection.wait(waitables, timeout=self.tick_s)
+            try:
+                while os.read(self._wake_r, 4096):
+                    pass
+            except BlockingIOError:
+                pass
+        self.store.close()
+
+    # One round of supervision -----------------------------------------------------------------
+    def _tick(self) -> None:
+        now = time.monotonic()
+        for job in list(self.running.values()):
+            self._drain(job)
+        self._handle_cancel_requests(now)
+        for job in list(self.running.values()):
+            if job.kill_reason is None and job.outcome is None and now > job.deadline:
+                job.kill_reason = "timeout"
+                self._kill(job)
+            self._flush_progress(job, now)
+            if not job.process.is_alive() or job.outcome is not None:
+                self._conclude(job)
+        if now - self._last_lease >= self.lease_renew_s:
+            self._last_lease = now
+            if self.running:
+                self.store.renew_leases(self.owner, self.lease_s)
+        if now - self._last_recovery >= self.lease_renew_s:
+            self._recover()
+        self._start_claimed()
+
+    def _recover(self) -> None:
+        self._last_recovery = time.monotonic()
+        requeued, failed = self.store.recover_interrupted(_owner_is_dead)
+        for job_id in requeued:
+            _log.warning("job %s was interrupted; it runs again", job_id)
+        for job_id in failed:
+            _log.warning("job %s was interrupted twice; it failed", job_id)
+
+    def _drain(self, job: _RunningJob) -> None:
+        while not job.reports_closed:
+            try:
+                if not job.reports.poll():
+                    return
+                kind, payload = job.reports.recv()
+            except (EOFError, OSError):
+                job.reports_closed = True
+                return
+            if kind == "progress":
+                job.pending_progress = payload
+                job.latest_progress = payload
+            else:
+                job.outcome = (kind, payload)
+
+    def _handle_cancel_requests(self, now: float) -> None:
+        if not self.running:
+            return
+        for job_id, attempt, cancel in self.store.owned_running(self.owner):
+            job = self.running.get(job_id)
+            if job is None or job.attempt != attempt or not cancel:
+                continue
+            if job.cancel_sent_at is None:
+                job.cancel_sent_at = now
+                try:
+                    job.control.send("cancel")
+                except OSError:
+                    pass
+            elif job.kill_reason is None and now - job.cancel_sent_at > self.cancel_grace_s:
+                # The job did not notice in time (long row, or it ignores the flag): end it.
+                job.kill_reason = "canceled"
+                self._kill(job)
+
+    def _flush_progress(self, job: _RunningJob, now: float) -> None:
+        if job.pending_progress is not None and now - job.progress_written_at >= \
+                self.progress_interval_s:
+            self.store.update_progress(job.job_id, self.owner, job.attempt, job.pending_progress)
+            job.pending_progress = None
+            job.progress_written_at = now
+
+    def _conclude(self, job: _RunningJob) -> None:
+        if job.outcome is None:
+            # The process is gone: a final message may still sit in the pipe.
+            self._drain(job)
+        if job.outcome is None and job.process.is_alive():
+            return
+        status, details, result, error = "failed", {}, None, None
+        if job.outcome is not None and job.kill_reason != "timeout":
+            status, details = job.outcome
+        elif job.kill_reason == "canceled":
+            status = "canceled"
+        if job.kill_reason == "timeout":
+            status = "failed"
+            error = problem_body(
+                504, "job-timeout",
+                f"The job ran longer than the limit of {self.settings.job_timeout_s:g} s and "
+                "was stopped.", title="Job timed out")
+        elif status == "failed":
+            error = details.get("error") or problem_body(
+                500, "job-crashed", _describe_exit(job.process.exitcode) + ".",
+                title="Job process crashed")
+        elif status == "succeeded":
+            result = {"summary": details["summary"], "files": details["files"]}
+        if job.process.is_alive():
+            job.process.join(timeout=1.0)
+            if job.process.is_alive():
+                self._kill(job)
+        job.process.join(timeout=1.0)
+        self.store.finish(job.job_id, status, owner=self.owner, attempt=job.attempt,
+                          error=error, result=result, progress=job.latest_progress)
+        for conn in (job.control, job.reports):
+            conn.close()
+        del self.running[job.job_id]
+
+    def _kill(self, job: _RunningJob) -> None:
+        try:
+            job.process.kill()
+        except (OSError, AttributeError, ValueError):
+            pass
+
+    def _start_claimed(self) -> None:
+        capacity = self.settings.max_concurrent_jobs - len(self.running)
+        claimed = self.store.claim(self.owner, capacity=capacity,
+                                   global_limit=self.settings.max_concurrent_jobs,
+                                   lease_s=self.lease_s)
+        for job_id, engine, attempt in claimed:
+            try:
+                self._launch(job_id, engine, attempt)
+            except Exception as exc:  # noqa: BLE001 - a job that cannot start fails, not us
+                _log.exception("could not start job %s", job_id)
+                self.store.finish(job_id, "failed", owner=self.owner, attempt=attempt,
+                                  error=problem_body(500, "job-start-failed",
+                                                     f"The job process could not start "
+                                                     f"({type(exc).__name__}).",
+                                                     title="Job could not start"))
+
+    def _launch(self, job_id: str, engine: str, attempt: int) -> None:
+        control_r, control_w = self._context.Pipe(duplex=False)
+        reports_r, reports_w = self._context.Pipe(duplex=False)
+        process = self._context.Process(
+            target=job_process_main, name=f"frod-job-{job_id}", daemon=True,
+            args=(str(self.queue.job_dir(job_id)), engine, self.settings.max_triangles,
+                  self.settings.test_hook, control_r, reports_w))
+        process.start()
+        # Our copies of the child's ends must go, or end-of-file would never be seen.
+        control_r.close()
+        reports_w.close()
+        self.running[job_id] = _RunningJob(
+            job_id=job_id, attempt=attempt, process=process, control=control_w,
+            reports=reports_r, deadline=time.monotonic() + self.settings.job_timeout_s)
+
+
+class EmbeddedJobQueue(JobQueue):
+    """Jobs in ``data_dir`` (SQLite + one folder per job), run by this server's supervisor."""
+
+    def __init__(self, settings: Settings) -> None:
+        super().__init__(settings)
+        self.data_dir = Path(settings.data_dir)
+        self.store: JobStore | None = None  # type: ignore[assignment]
+        self.supervisor: _Supervisor | None = None
+
+    def job_dir(self, job_id: str) -> Path:
+        """Folder of one job's files."""
+        return self.data_dir / "jobs" / job_id
+
+    def _cache_dir(self, job_id: str) -> Path:
+        return self.job_dir(job_id) / "formats"
+
+    def start(self) -> None:
+        (self.data_dir / "jobs").mkdir(parents=True, exist_ok=True)
+        self.store = JobStore(self.data_dir / "jobs.sqlite3")
+        self.supervisor = _Supervisor(self)
+        self.supervisor.start()
+
+    def stop(self) -> None:
+        if self.supervisor is not None:
+            self.supervisor.stop()
+            self.supervisor = None
+        if self.store is not None:
+            self.store.close()
+
+    def submit(self, document: Mapping[str, Any], engine: str, *, principal: str,
+               idempotency_key: str | None = None) -> SubmitOutcome:
+        fingerprint = fingerprint_request(document, engine)
+        if idempotency_key is not None:
+            existing = self._idempotent_match(principal, idempotency_key, fingerprint)
+            if existing is not None:
+                return SubmitOutcome(existing, created=False)
+        job_id = new_job_id()
+        folder = self.job_dir(job_id)
+        write_atomically(folder / "geometry.json",
+                         json.dumps(document, allow_nan=False).encode("utf-8"))
+        job = self.store.insert(job_id=job_id, principal=principal, engine=engine,
+                                fingerprint=fingerprint, idempotency_key=idempotency_key)
+        if job is None:
+            # Another request with the same key won the race.
+            shutil.rmtree(folder, ignore_errors=True)
+            existing = self._idempotent_match(principal, idempotency_key, fingerprint)
+            if existing is None:
+                raise RuntimeError("idempotency key vanished while resolving a conflict")
+            return SubmitOutcome(existing, created=False)
+        if self.supervisor is not None:
+            self.supervisor.wake()
+        return SubmitOutcome(job, created=True)
+
+    def _idempotent_match(self, principal: str, key: str, fingerprint: str) -> JobRecord | None:
+        found = self.store.find_idempotent(principal, key)
+        if found is None:
+            return None
+        job, stored = found
+        if stored != fingerprint:
+            raise IdempotencyConflict(job.id)
+        return job
+
+    def get(self, job_id: str, principal: str) -> JobRecord | None:
+        return self.store.get(job_id, principal)
+
+    def list_jobs(self, principal: str, *, limit: int, cursor: str | None = None,
+                  status: str | None = None) -> JobPage:
+        return self.store.list_jobs(principal, limit=limit, cursor=cursor, status=status)
+
+    def cancel(self, job_id: str, principal: str) -> JobRecord | None:
+        job = self.store.request_cancel(job_id, principal)
+        if job is not None and self.supervisor is not None:
+            self.supervisor.wake()
+        return job
+
+    def delete(self, job_id: str, principal: str) -> bool:
+        job = self.store.get(job_id, principal)
+        if job is None:
+            return False
+        if not job.terminal:
+            raise JobNotFinished(job.status)
+        self.store.delete(job_id)
+        shutil.rmtree(self.job_dir(job_id), ignore_errors=True)
+        return True
+
+    def _read_result(self, job: JobRecord, name: str) -> bytes:
+        return (self.job_dir(job.id) / job.result["files"][name]["file"]).read_bytes()
+
+    def stats(self) -> QueueStats:
+        return self.store.stats(self.settings.max_concurrent_jobs)
+
+    def check_ready(self) -> dict[str, str]:
+        checks = {}
+        try:
+            self.store.ping()
+            checks["database"] = "ok"
+        except Exception as exc:  # noqa: BLE001 - readiness reports, it does not raise
+            checks["database"] = f"unavailable: {type(exc).__name__}"
+        probe = self.data_dir / "jobs" / ".ready-probe"
+        try:
+            write_atomically(probe, b"ok")
+            probe.unlink()
+            checks["data_dir"] = "ok"
+        except OSError as exc:
+            checks["data_dir"] = f"not writable: {exc.strerror}"
+        alive = self.supervisor is not None and self.supervisor._thread.is_alive()
+        checks["supervisor"] = "ok" if alive else "not running"
+        return checks

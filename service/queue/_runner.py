@@ -1,0 +1,224 @@
+"""What runs inside a job process: mesh one geometry, report progress, obey cancellation.
+
+:func:`run_mesh_job` is the whole meshing work of a job, built only on ``mesher_core``'s public
+API; :func:`execute_job` wraps it into an outcome message that any backend can carry (a pipe for
+the embedded backend, Redis for RQ), and :func:`job_process_main` is the entry point of an
+embedded job process.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import logging
+import os
+import sys
+import threading
+import time
+import traceback
+from pathlib import Path
+from typing import Any, Callable
+
+import mesher_core
+from mesher_core import Mesh, Progress
+
+from ..problems import problem_body
+from ._base import write_atomically
+from ._results import pack_mesh
+
+__all__ = ["GenerateFunction", "execute_job", "job_process_main", "load_test_hook",
+           "mesher_problem", "run_mesh_job"]
+
+GenerateFunction = Callable[..., Mesh]
+ProgressCallback = Callable[[Progress], None]
+
+_log = logging.getLogger("service.job")
+
+# Exit status of a job process that noticed its supervisor is gone (EX_SOFTWARE would lie).
+_EXIT_ORPHANED = 75
+
+
+def run_mesh_job(geometry_doc: dict, engine: str, progress_cb: ProgressCallback | None,
+                 should_cancel: Callable[[], bool] | None, *, max_triangles: int | None = None,
+                 generate: GenerateFunction | None = None) -> tuple[Mesh, dict]:
+    """Mesh one geometry document and measure the result.
+
+    Parameters
+    ----------
+    geometry_doc : dict
+        A ``frod.geometry/1`` document.
+    engine : str
+        ``"frod"`` or ``"triangle"``.
+    progress_cb : callable or None
+        Receives :class:`mesher_core.Progress` reports from the engine.
+    should_cancel : callable or None
+        Polled by the engine between rows; True makes it raise ``MeshingCancelled``.
+    max_triangles : int, optional
+        Mesh size budget; the engine raises ``MeshLimitExceeded`` past it.
+    generate : callable, optional
+        Replacement for :func:`mesher_core.generate` (the test hook); same signature.
+
+    Returns
+    -------
+    mesh : mesher_core.Mesh
+    report : dict
+        :func:`mesher_core.quality` of the mesh at the geometry's tolerance, plus
+        ``mesher_s``, the wall time spent in the engine.
+
+    Raises
+    ------
+    mesher_core.MesherError
+        Whatever the mesher raises on purpose (invalid geometry, cancellation, limits...).
+    """
+    geometry = mesher_core.load_geometry(geometry_doc)
+    mesh_function = generate or mesher_core.generate
+    if progress_cb is not None:
+        progress_cb(Progress("meshing"))
+    started = time.perf_counter()
+    mesh = mesh_function(geometry, engine, progress=progress_cb, should_cancel=should_cancel,
+                         max_triangles=max_triangles)
+    mesher_s = time.perf_counter() - started
+    if max_triangles is not None and mesh.n_triangles > max_triangles:
+        # An engine that does not enforce the budget itself must not get past it either.
+        raise mesher_core.MeshLimitExceeded(
+            f"the mesh has {mesh.n_triangles} triangles, more than the limit of {max_triangles}")
+    if progress_cb is not None:
+        progress_cb(Progress("measuring", nodes=mesh.n_points, triangles=mesh.n_triangles))
+    report = dict(mesher_core.quality(mesh, geometry.tolerance))
+    report["mesher_s"] = mesher_s
+    return mesh, report
+
+
+def mesher_problem(exc: BaseException) -> dict[str, Any]:
+    """The problem document describing why a job failed with ``exc``."""
+    if isinstance(exc, mesher_core.MeshLimitExceeded):
+        return problem_body(422, "mesh-limit-exceeded", str(exc), title="Mesh too large")
+    if isinstance(exc, mesher_core.GeometryError):
+        return problem_body(422, "geometry-invalid", exc.detail, title="Invalid geometry",
+                            pointer=exc.pointer, curve=exc.curve, point=exc.point)
+    if isinstance(exc, mesher_core.EngineUnavailable):
+        return problem_body(422, "engine-unavailable", str(exc), title="Engine unavailable")
+    if isinstance(exc, mesher_core.TriangulationError):
+        return problem_body(500, "triangulation-failed", str(exc), title="Triangulation failed")
+    if isinstance(exc, mesher_core.MesherError):
+        return problem_body(500, "meshing-failed", str(exc), title="Meshing failed")
+    # A bug: name the exception class, keep the traceback in the server log only.
+    return problem_body(500, "internal-error",
+                        f"The mesher failed unexpectedly ({type(exc).__name__}).",
+                        title="Internal error")
+
+
+def load_test_hook(spec: str | None) -> GenerateFunction | None:
+    """Load the test-only ``generate`` replacement named ``path/to/file.py:function``."""
+    if not spec:
+        return None
+    path, _, name = spec.rpartition(":")
+    if not path or not name:
+        raise ValueError(f"test hook {spec!r} is not of the form path/to/file.py:function")
+    module_spec = importlib.util.spec_from_file_location("_frod_test_hook", path)
+    if module_spec is None or module_spec.loader is None:
+        raise ValueError(f"test hook file {path!r} cannot be loaded")
+    module = importlib.util.module_from_spec(module_spec)
+    module_spec.loader.exec_module(module)
+    return getattr(module, name)
+
+
+def execute_job(geometry_doc: dict, engine: str, *, progress_cb: ProgressCallback | None,
+                should_cancel: Callable[[], bool] | None, max_triangles: int | None,
+                test_hook: str | None = None) -> tuple[str, dict[str, Any], dict[str, bytes]]:
+    """Run a job and describe how it ended; never raises for a meshing failure.
+
+    Returns
+    -------
+    status : {"succeeded", "failed", "canceled"}
+    details : dict
+        ``summary`` (points, triangles, mesher_s) when it succeeded, ``error`` (a problem
+        document) when it failed.
+    files : dict of str to bytes
+        ``mesh`` (canonical ``.npz``) and ``report`` (JSON) when it succeeded, else empty.
+    """
+    try:
+        mesh, report = run_mesh_job(geometry_doc, engine, progress_cb, should_cancel,
+                                    max_triangles=max_triangles,
+                                    generate=load_test_hook(test_hook))
+    except mesher_core.MeshingCancelled:
+        return "canceled", {}, {}
+    except Exception as exc:  # noqa: BLE001 - every failure becomes a problem document
+        if not isinstance(exc, mesher_core.MesherError):
+            _log.error("job failed unexpectedly\n%s", traceback.format_exc())
+        return "failed", {"error": mesher_problem(exc)}, {}
+    files = {"mesh": pack_mesh(mesh),
+             "report": json.dumps(report, allow_nan=False, default=float).encode("utf-8")}
+    summary = {"points": mesh.n_points, "triangles": mesh.n_triangles,
+               "mesher_s": report["mesher_s"]}
+    return "succeeded", {"summary": summary}, files
+
+
+class _Throttle:
+    """Lets a progress report through at most every ``interval`` seconds, or at a new stage."""
+
+    def __init__(self, interval: float) -> None:
+        self.interval = interval
+        self._last = 0.0
+        self._stage: str | None = None
+
+    def ready(self, stage: str) -> bool:
+        now = time.monotonic()
+        if stage != self._stage or now - self._last >= self.interval:
+            self._last, self._stage = now, stage
+            return True
+        return False
+
+
+def job_process_main(job_dir: str, engine: str, max_triangles: int | None,
+                     test_hook: str | None, control: Any, reports: Any) -> None:
+    """Entry point of an embedded job process.
+
+    Parameters
+    ----------
+    job_dir : str
+        The job's folder: ``geometry.json`` is read from it, results are written into it.
+    engine, max_triangles, test_hook
+        As for :func:`execute_job`.
+    control : multiprocessing.connection.Connection
+        Read end from the supervisor: ``"cancel"`` asks the job to stop; end of file means the
+        supervisor died, and the process exits at once rather than run unsupervised.
+    reports : multiprocessing.connection.Connection
+        Write end to the supervisor: ``("progress", dict)`` messages, then one
+        ``(status, details)`` message with status ``succeeded``, ``failed`` or ``canceled``.
+    """
+    logging.basicConfig(stream=sys.stderr, level=logging.INFO)
+    cancel = threading.Event()
+
+    def watch_supervisor() -> None:
+        while True:
+            try:
+                message = control.recv()
+            except (EOFError, OSError):
+                os._exit(_EXIT_ORPHANED)
+            if message == "cancel":
+                cancel.set()
+
+    threading.Thread(target=watch_supervisor, name="frod-job-control", daemon=True).start()
+    throttle = _Throttle(0.1)
+
+    def send_progress(progress: Progress) -> None:
+        if throttle.ready(progress.stage):
+            reports.send(("progress", {"stage": progress.stage, "rows": int(progress.rows),
+                                       "nodes": int(progress.nodes),
+                                       "triangles": int(progress.triangles)}))
+
+    folder = Path(job_dir)
+    document = json.loads((folder / "geometry.json").read_bytes())
+    status, details, files = execute_job(document, engine, progress_cb=send_progress,
+                                         should_cancel=cancel.is_set,
+                                         max_triangles=max_triangles, test_hook=test_hook)
+    if status == "succeeded":
+        records = {}
+        for name, data in files.items():
+            file_name = "mesh.npz" if name == "mesh" else "report.json"
+            checksum = write_atomically(folder / file_name, data)
+            records[name] = {"file": file_name, "sha256": checksum, "bytes": len(data)}
+        details["files"] = records
+    reports.send((status, details))
+    reports.close()

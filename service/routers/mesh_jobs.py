@@ -1,0 +1,418 @@
+"""``/v1/mesh-jobs``: submit geometries, follow the jobs, download the meshes."""
+
+from __future__ import annotations
+
+import json
+import logging
+import re
+from typing import Annotated, Any, AsyncIterator
+
+import mesher_core
+from fastapi import APIRouter, Header, Query, Request, Response
+from fastapi.concurrency import run_in_threadpool
+from fastapi.responses import FileResponse, JSONResponse, StreamingResponse
+
+from ..dependencies import JobIdDep, PrincipalDep, QueueDep, SettingsDep
+from ..problems import PROBLEM_MEDIA_TYPE, Problem
+from ..queue import IdempotencyConflict, JobNotFinished, JobRecord, ResultCorrupted
+from ..schemas import (FORMAT_NAMES, GEOMETRY_EXAMPLE, GEOMETRY_SCHEMA, EngineName, FormatName,
+                       JobStatusName, MeshJob, MeshJobPage, job_document)
+
+__all__ = ["router"]
+
+_log = logging.getLogger("service.api")
+
+PREFIX = "/v1/mesh-jobs"
+router = APIRouter(prefix=PREFIX, tags=["mesh jobs"])
+
+
+_JSON_MEDIA = re.compile(r"^application/(?:[\w.+-]+\+)?json$")
+_IDEMPOTENCY_KEY = re.compile(r"^[\x21-\x7e]{1,255}$")
+
+
+def _problem_responses(*codes: int) -> dict[int | str, dict[str, Any]]:
+    reasons = {304: "Not modified", 400: "Malformed request", 401: "API key missing or invalid",
+               404: "No such job", 406: "No acceptable format", 409: "Conflict with the job's state",
+               413: "Request body too large", 415: "Body is not JSON",
+               422: "Invalid geometry or request", 500: "Internal error"}
+    responses: dict[int | str, dict[str, Any]] = {}
+    for code in codes:
+        if code == 304:
+            responses[code] = {"description": reasons[code]}
+            continue
+        responses[code] = {"description": reasons[code],
+                           "content": {PROBLEM_MEDIA_TYPE: {"schema": {
+                               "$ref": "#/components/schemas/ProblemDocument"}}}}
+    return responses
+
+
+def _job_json(job: JobRecord) -> dict[str, Any]:
+    return job_document(job, PREFIX).model_dump(mode="json", by_alias=True)
+
+
+def _etag(job: JobRecord) -> str:
+    return f'"{job.id}.{job.version}"'
+
+
+def _not_found() -> Problem:
+    return Problem(404, "job-not-found", "There is no job with this id.", title="Job not found")
+
+
+def _require_job(job: JobRecord | None) -> JobRecord:
+    if job is None:
+        raise _not_found()
+    return job
+
+
+def _parse_wait(prefer: str | None) -> float | None:
+    """The ``wait`` preference of a ``Prefer`` header (RFC 7240), in seconds."""
+    if not prefer:
+        return None
+    for preference in prefer.split(","):
+        token, _, value = preference.split(";")[0].strip().partition("=")
+        if token.strip().lower() == "wait":
+            try:
+                seconds = float(value.strip().strip('"'))
+            except ValueError:
+                return None
+            return seconds if seconds >= 0 else None
+    return None
+
+
+def _count_points(document: dict[str, Any]) -> int:
+    curves = document.get("curves")
+    if not isinstance(curves, list):
+        return 0
+    return sum(len(c["points"]) for c in curves
+               if isinstance(c, dict) and isinstance(c.get("points"), list))
+
+
+def _validate_geometry(document: dict[str, Any]) -> None:
+    try:
+        mesher_core.load_geometry(document)
+    except mesher_core.GeometryError as exc:
+        where = {"pointer": exc.pointer or None, "curve": exc.curve, "point": exc.point}
+        raise Problem(422, "geometry-invalid", str(exc), title="Invalid geometry", **where,
+                      errors=[{**where, "detail": exc.detail}]) from exc
+
+
+_SUBMIT_BODY = {
+    "required": True,
+    "description": "A `frod.geometry/1` document, exactly as the mesher's other front ends take "
+                   "it.",
+    "content": {"application/json": {"schema": GEOMETRY_SCHEMA,
+                                      "examples": {"square-with-hole": {
+                                          "summary": "Unit square with a square hole",
+                                          "value": GEOMETRY_EXAMPLE}}}},
+}
+
+
+@router.post(
+    "", status_code=202, response_model=MeshJob, summary="Submit a geometry for meshing",
+    openapi_extra={"requestBody": _SUBMIT_BODY},
+    responses={200: {"description": "Replay of an earlier submission with the same "
+                                    "Idempotency-Key: the job it created.", "model": MeshJob},
+               201: {"description": "Finished within the `Prefer: wait` time.",
+                     "model": MeshJob},
+               202: {"description": "Accepted: follow `Location`."},
+               **_problem_responses(400, 401, 413, 415, 422)})
+async def submit_mesh_job(
+    request: Request,
+    queue: QueueDep,
+    settings: SettingsDep,
+    principal: PrincipalDep,
+    engine: Annotated[EngineName, Query(
+        description="Meshing engine: `frod` (Frontal Delaunay) or the `triangle` baseline.")]
+    = "frod",
+    idempotency_key: Annotated[str | None, Header(
+        alias="Idempotency-Key", description="Any unique string (at most 255 characters). "
+        "Resending the same request with the same key returns the first job instead of "
+        "creating another; the same key with a different request is a 422.")] = None,
+    prefer: Annotated[str | None, Header(
+        description="`wait=N` (N at most 60): hold the response up to N seconds and answer "
+        "201 with the finished job if it finishes in time.", examples=["wait=10"])] = None,
+) -> Response:
+    """Validate the geometry at once (422 names the curve and point at fault), queue a job,
+    and answer 202 with its `Location`."""
+    content_type = request.headers.get("content-type", "").split(";")[0].strip().lower()
+    if not _JSON_MEDIA.match(content_type):
+        raise Problem(415, "unsupported-media-type", "Send the geometry as application/json.",
+                      title="Unsupported media type", headers={"Accept-Post": "application/json"})
+    if idempotency_key is not None and not _IDEMPOTENCY_KEY.match(idempotency_key):
+        raise Problem(400, "idempotency-key-invalid", "Idempotency-Key must be 1 to 255 "
+                      "visible ASCII characters.", title="Invalid Idempotency-Key")
+    body = await request.body()
+    try:
+        document = json.loads(body)
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise Problem(400, "malformed-json", f"The body is not valid JSON: {exc}.",
+                      title="Malformed JSON") from exc
+    if not isinstance(document, dict):
+        raise Problem(422, "geometry-invalid", "The body must be a JSON object, a "
+                      "frod.geometry/1 document.", title="Invalid geometry", pointer="",
+                      curve=None, point=None, errors=[{"pointer": "", "curve": None,
+                                                       "point": None,
+                                                       "detail": "not a JSON object"}])
+    points = _count_points(document)
+    if points > settings.max_points:
+        raise Problem(422, "geometry-too-large", f"The geometry has {points} points; this "
+                      f"server takes at most {settings.max_points}.", title="Geometry too large",
+                      points=points, max_points=settings.max_points)
+    await run_in_threadpool(_validate_geometry, document)
+    try:
+        outcome = await run_in_threadpool(queue.submit, document, engine, principal=principal,
+                                          idempotency_key=idempotency_key)
+    except IdempotencyConflict as exc:
+        raise Problem(422, "idempotency-key-reused", "This Idempotency-Key was used for a "
+                      "different request.", title="Idempotency-Key reused",
+                      job=f"{PREFIX}/{exc.job_id}") from exc
+    job = outcome.job
+    headers = {"Location": f"{PREFIX}/{job.id}"}
+    wait = _parse_wait(prefer)
+    if wait is not None:
+        applied = min(wait, settings.max_wait_s)
+        headers["Preference-Applied"] = f"wait={applied:g}"
+        if not job.terminal and applied > 0:
+            job = _require_job(await queue.wait_until_finished(job.id, principal, applied))
+    if not outcome.created:
+        headers["Idempotent-Replayed"] = "true"
+        status = 200
+    elif job.terminal:
+        status = 201
+    else:
+        status = 202
+    if not job.terminal:
+        headers["Retry-After"] = "1"
+    headers["ETag"] = _etag(job)
+    return JSONResponse(_job_json(job), status_code=status, headers=headers)
+
+
+@router.get("", response_model=MeshJobPage, summary="List jobs, newest first",
+            responses=_problem_responses(400, 401, 422))
+def list_mesh_jobs(
+    queue: QueueDep,
+    principal: PrincipalDep,
+    response: Response,
+    limit: Annotated[int, Query(ge=1, le=100, description="Jobs per page.")] = 20,
+    cursor: Annotated[str | None, Query(max_length=64, description="`next_cursor` of the "
+                                        "previous page.")] = None,
+    status: Annotated[JobStatusName | None,
+                      Query(description="Only jobs with this status.")] = None,
+) -> dict[str, Any]:
+    """Your jobs, newest first, `limit` at a time; follow `links.next` (or the `Link` header)."""
+    try:
+        page = queue.list_jobs(principal, limit=limit, cursor=cursor, status=status)
+    except ValueError as exc:
+        raise Problem(400, "cursor-invalid", "The cursor is not one this server handed out.",
+                      title="Invalid cursor") from exc
+    query = f"limit={limit}" + (f"&status={status}" if status else "")
+    links = {"self": f"{PREFIX}?{query}" + (f"&cursor={cursor}" if cursor else ""),
+             "next": f"{PREFIX}?{query}&cursor={page.next_cursor}" if page.next_cursor else None}
+    if links["next"]:
+        response.headers["Link"] = f'<{links["next"]}>; rel="next"'
+    return {"items": [_job_json(j) for j in page.items], "next_cursor": page.next_cursor,
+            "links": links}
+
+
+def _matches_etag(if_none_match: str | None, etag: str) -> bool:
+    if not if_none_match:
+        return False
+    candidates = [tag.strip() for tag in if_none_match.split(",")]
+    return "*" in candidates or any(tag.removeprefix("W/") == etag for tag in candidates)
+
+
+@router.get("/{job_id}", response_model=MeshJob, summary="Get a job",
+            responses={304: {"description": "Not modified since the `ETag` you sent."},
+                       **_problem_responses(401, 404, 422)})
+def get_mesh_job(
+    job_id: JobIdDep,
+    queue: QueueDep,
+    principal: PrincipalDep,
+    if_none_match: Annotated[str | None, Header(description="An `ETag` from an earlier "
+                                                "response: 304 if the job has not changed.")]
+    = None,
+) -> Response:
+    """Status, progress, timings, error and links of one job. Poll it with `If-None-Match`,
+    or follow `links.events`."""
+    job = _require_job(queue.get(job_id, principal))
+    headers = {"ETag": _etag(job), "Cache-Control": "no-cache"}
+    if not job.terminal:
+        headers["Retry-After"] = "1"
+    if _matches_etag(if_none_match, headers["ETag"]):
+        return Response(status_code=304, headers=headers)
+    return JSONResponse(_job_json(job), headers=headers)
+
+
+def _format_from_accept(accept: str | None) -> str | None:
+    """The format the ``Accept`` header prefers; ``msh41`` when it accepts anything.
+
+    Formats sharing a media type (the text formats may all be ``text/plain``) resolve to the
+    first in :data:`FORMAT_NAMES` order.
+    """
+    if not accept:
+        return "msh41"
+    candidates = []  # (media type without parameters, format)
+    for name in FORMAT_NAMES:
+        info = mesher_core.FORMATS.get(name)
+        if info is not None:
+            candidates.append((info.media_type.split(";")[0].strip().lower(), name))
+    ranked = []
+    for position, item in enumerate(accept.split(",")):
+        media, *params = [part.strip() for part in item.split(";")]
+        quality = 1.0
+        for param in params:
+            key, _, value = param.partition("=")
+            if key.strip().lower() == "q":
+                try:
+                    quality = float(value)
+                except ValueError:
+                    quality = 0.0
+        if quality > 0 and media:
+            ranked.append((-quality, position, media.lower()))
+    for _, _, media in sorted(ranked):
+        if media in ("*/*", "application/octet-stream"):
+            return "msh41"
+        kind, _, subtype = media.partition("/")
+        for candidate, name in candidates:
+            if candidate == media or (subtype == "*" and candidate.startswith(kind + "/")):
+                return name
+    return None
+
+
+def _no_mesh(job: JobRecord) -> Problem:
+    if job.terminal:
+        return Problem(409, "job-has-no-result", f"The job {job.status}; it has no result.",
+                       title="No result", job_status=job.status)
+    return Problem(409, "job-not-finished", f"The job is {job.status}; its result is not "
+                   "ready yet.", title="Job not finished", job_status=job.status,
+                   headers={"Retry-After": "1"})
+
+
+def _corrupted(job: JobRecord) -> Problem:
+    _log.error("stored result of job %s fails its checksum", job.id)
+    return Problem(500, "result-corrupted", "The stored result of this job is damaged.",
+                   title="Result corrupted")
+
+
+@router.get("/{job_id}/mesh", summary="Download the mesh",
+            responses={200: {"description": "The mesh file (`Content-Disposition: attachment`)."
+                             " Media types per format come from the mesher's writers.",
+                             "content": {"application/octet-stream": {}}},
+                       **_problem_responses(401, 404, 406, 409, 422)})
+async def download_mesh(
+    job_id: JobIdDep,
+    queue: QueueDep,
+    principal: PrincipalDep,
+    format: Annotated[FormatName | None, Query(
+        description="Gmsh MSH 4.1 or 2.2, VTK XML (`vtu`) or legacy (`vtk`), or JSON. Without "
+        "it the `Accept` header decides (default `msh41`).")] = None,
+    accept: Annotated[str | None, Header(include_in_schema=False)] = None,
+) -> Response:
+    """The finished mesh in the format asked for; 409 while the job has not succeeded."""
+    job = _require_job(await run_in_threadpool(queue.get, job_id, principal))
+    fmt = format or _format_from_accept(accept)
+    if fmt is None:
+        raise Problem(406, "format-not-acceptable", "None of the media types in Accept is a "
+                      "mesh format this server writes; use ?format=.", title="Not acceptable",
+                      formats=list(FORMAT_NAMES))
+    if job.status != "succeeded":
+        raise _no_mesh(job)
+    info = mesher_core.FORMATS[fmt]
+    try:
+        path = await run_in_threadpool(queue.mesh_file, job, fmt)
+    except ResultCorrupted as exc:
+        raise _corrupted(job) from exc
+    checksum = job.result["files"]["mesh"]["sha256"]
+    return FileResponse(path, media_type=info.media_type, filename=f"{job.id}{info.extension}",
+                        headers={"ETag": f'"{checksum[:32]}.{fmt}"',
+                                 "Cache-Control": "private, max-age=31536000, immutable"})
+
+
+@router.get("/{job_id}/report", summary="Get the quality report",
+            responses={200: {"description": "Quality report of the mesh (angles, aspect "
+                             "ratios, the method's certificate) as made by the mesher.",
+                             "content": {"application/json": {"schema": {"type": "object"}}}},
+                       **_problem_responses(401, 404, 409, 422)})
+async def get_report(job_id: JobIdDep, queue: QueueDep, principal: PrincipalDep) -> Response:
+    """Mesh quality of a succeeded job; 409 while it has not succeeded."""
+    job = _require_job(await run_in_threadpool(queue.get, job_id, principal))
+    if job.status != "succeeded":
+        raise _no_mesh(job)
+    try:
+        report = await run_in_threadpool(queue.report, job)
+    except ResultCorrupted as exc:
+        raise _corrupted(job) from exc
+    return JSONResponse(report)
+
+
+def _sse(event: str, data: Any, event_id: int | None = None) -> str:
+    lines = [f"event: {event}"]
+    if event_id is not None:
+        lines.append(f"id: {event_id}")
+    lines.append("data: " + json.dumps(data, separators=(",", ":")))
+    return "\n".join(lines) + "\n\n"
+
+
+@router.get("/{job_id}/events", summary="Follow a job (Server-Sent Events)",
+            responses={200: {"description": "`text/event-stream`: a `status` event with the "
+                             "job at each change of status, `progress` events in between. The "
+                             "stream ends after the job ends.",
+                             "content": {"text/event-stream": {"schema": {"type": "string"}}}},
+                       204: {"description": "The job ended before the event in Last-Event-ID "
+                             "(tells an EventSource to stop reconnecting)."},
+                       **_problem_responses(401, 404, 422)})
+async def job_events(
+    job_id: JobIdDep,
+    queue: QueueDep,
+    principal: PrincipalDep,
+    last_event_id: Annotated[str | None, Header(description="Resume after this event id.")]
+    = None,
+) -> Response:
+    """Live status and progress of one job, until it ends."""
+    job = _require_job(await run_in_threadpool(queue.get, job_id, principal))
+    since = int(last_event_id) if last_event_id and last_event_id.isdigit() else 0
+    if job.terminal and since >= job.version:
+        return Response(status_code=204)
+
+    async def stream() -> AsyncIterator[str]:
+        yield "retry: 1000\n\n"
+        status = None
+        async for current in queue.events(job_id, principal, since_version=since):
+            if current is None:
+                yield ": keep-alive\n\n"
+                continue
+            if current.status != status:
+                status = current.status
+                yield _sse("status", _job_json(current), current.version)
+            else:
+                yield _sse("progress", dict(current.progress), current.version)
+
+    return StreamingResponse(stream(), media_type="text/event-stream",
+                             headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
+
+
+@router.delete("/{job_id}", summary="Cancel or delete a job",
+               responses={200: {"description": "The job was queued or running and is now "
+                                "canceled.", "model": MeshJob},
+                          202: {"description": "Cancellation asked; the job is stopping.",
+                                "model": MeshJob},
+                          204: {"description": "The finished job and its files are deleted."},
+                          **_problem_responses(401, 404, 422)})
+async def delete_mesh_job(job_id: JobIdDep, queue: QueueDep, principal: PrincipalDep) -> Response:
+    """Cancel a queued or running job (a running job's process stops within a second), or
+    delete a finished job with its results."""
+    job = _require_job(await run_in_threadpool(queue.get, job_id, principal))
+    if job.terminal:
+        try:
+            deleted = await run_in_threadpool(queue.delete, job_id, principal)
+        except JobNotFinished as exc:
+            raise Problem(409, "job-not-finished", "The job started again meanwhile; cancel "
+                          "it first.", title="Job not finished", job_status=exc.status) from exc
+        if not deleted:
+            raise _not_found()
+        return Response(status_code=204)
+    job = _require_job(await run_in_threadpool(queue.cancel, job_id, principal))
+    if not job.terminal:
+        job = _require_job(await queue.wait_until_finished(job_id, principal, 2.0))
+    status = 200 if job.terminal else 202
+    return JSONResponse(_job_json(job), status_code=status, headers={"ETag": _etag(job)})

@@ -1,0 +1,89 @@
+"""Configuration of the meshing service, read from ``FROD_*`` environment variables.
+
+Every field of :class:`Settings` maps to one environment variable: ``data_dir`` is
+``FROD_DATA_DIR``, ``max_concurrent_jobs`` is ``FROD_MAX_CONCURRENT_JOBS`` and so on. List
+fields (``FROD_API_KEYS``, ``FROD_CORS_ORIGINS``) take comma separated values.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Annotated, Literal
+
+from pydantic import Field, SecretStr, field_validator
+from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
+
+__all__ = ["Settings"]
+
+
+def _default_concurrency() -> int:
+    return os.cpu_count() or 1
+
+
+class Settings(BaseSettings):
+    """Service settings.
+
+    Parameters
+    ----------
+    data_dir : Path
+        Folder of the embedded job store (SQLite database, geometries, results). Created on start.
+    backend : {"embedded", "rq"}
+        ``embedded`` runs jobs in processes supervised by the server itself; ``rq`` hands them to
+        RQ workers through Redis.
+    redis_url : str
+        Redis connection URL of the ``rq`` backend.
+    max_body_bytes : int
+        Largest accepted request body; larger ones get 413 before any parsing.
+    max_points : int
+        Largest number of boundary points in one geometry.
+    max_triangles : int
+        Largest mesh a job may produce; a job that would exceed it fails cleanly.
+    job_timeout_s : float
+        Wall-clock limit of one job run; its process is killed when it is exceeded.
+    max_concurrent_jobs : int
+        Number of job processes that may run at once (default: the number of CPUs).
+    api_keys : list of SecretStr
+        Accepted ``Authorization: Bearer`` keys. Empty (the default) turns authentication off.
+    cors_origins : list of str
+        Origins allowed to call the API from a browser (``*`` for any). Empty: no CORS headers.
+    max_wait_s : float
+        Upper bound of ``Prefer: wait=N`` on job submission.
+    job_start_method : {"forkserver", "spawn"}
+        How job processes are started. ``forkserver`` forks each job from a clean server process
+        that has the mesher already imported, so a job starts in milliseconds instead of the
+        interpreter start-up time of ``spawn``.
+    test_hook : str or None
+        TEST ONLY. ``path/to/file.py:function`` of a replacement for ``mesher_core.generate`` run
+        inside job processes, used by the test-suite to inject slow, crashing or uncooperative
+        jobs. Never set it in production.
+    """
+
+    model_config = SettingsConfigDict(env_prefix="FROD_", extra="ignore")
+
+    data_dir: Path = Path("data")
+    backend: Literal["embedded", "rq"] = "embedded"
+    redis_url: str = "redis://127.0.0.1:6379/0"
+    max_body_bytes: int = Field(default=16 * 1024 * 1024, ge=1024)
+    max_points: int = Field(default=200_000, ge=3)
+    max_triangles: int = Field(default=5_000_000, ge=1)
+    job_timeout_s: float = Field(default=600.0, gt=0)
+    max_concurrent_jobs: int = Field(default_factory=_default_concurrency, ge=1)
+    api_keys: Annotated[list[SecretStr], NoDecode] = Field(default_factory=list)
+    cors_origins: Annotated[list[str], NoDecode] = Field(default_factory=list)
+    max_wait_s: float = Field(default=60.0, ge=0, le=60)
+    job_start_method: Literal["forkserver", "spawn"] = "forkserver"
+    test_hook: str | None = None
+
+    @field_validator("api_keys", "cors_origins", mode="before")
+    @classmethod
+    def _split_comma_separated(cls, value: object) -> object:
+        # Environment variables carry lists as "a,b,c"; Python callers may pass real lists.
+        if isinstance(value, str):
+            return [item.strip() for item in value.split(",") if item.strip()]
+        return value
+
+    @property
+    def auth_enabled(self) -> bool:
+        """Whether requests to ``/v1`` need a bearer key."""
+        return bool(self.api_keys)
