@@ -329,3 +329,12 @@ def test_metrics_count_finished_jobs(client):
     while succeeded_total() < before + 1 and time.monotonic() < deadline:
         time.sleep(0.05)
     assert succeeded_total() == before + 1
+
+
+def test_a_damaged_result_is_refused_not_served(client, server):
+    job = submit(client, square_geometry(), "triangle", Prefer="wait=20").json()
+    stored = server.data_dir / "jobs" / job["id"] / "mesh.npz"
+    data = bytearray(stored.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    stored.write_bytes(bytes(data))
+    _assert_problem(client.get(job["links"]["mesh"]["vtu"]), 500, "result-corrupted")

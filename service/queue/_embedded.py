@@ -29,7 +29,7 @@ from ..problems import problem_body
 from ..settings import Settings
 from ._base import (IdempotencyConflict, JobNotFinished, JobPage, JobQueue, JobRecord, QueueStats,
                     SubmitOutcome, fingerprint_request, write_atomically)
-from ._runner import job_process_main
+from ._runner import job_process_main, warm_up
 from ._store import JobStore
 
 __all__ = ["EmbeddedJobQueue", "new_job_id"]
@@ -121,6 +121,7 @@ class _Supervisor:
         self._last_lease = 0.0
         self._last_recovery = 0.0
         self.alive = False
+        self.warmed_up = False
 
     # Thread control ---------------------------------------------------------------------------
     def start(self) -> None:
@@ -128,6 +129,9 @@ class _Supervisor:
         self.alive = True
         self._recover()
         self._thread.start()
+
+    def thread_alive(self) -> bool:
+        return self._thread.is_alive()
 
     def wake(self) -> None:
         try:
@@ -153,6 +157,15 @@ class _Supervisor:
         self.alive = False
 
     def _run(self) -> None:
+        if self.settings.job_start_method == "forkserver":
+            # Start the fork server now (it imports the mesher once), not on the first job.
+            try:
+                warm = self._context.Process(target=warm_up, name="frod-warm-up", daemon=True)
+                warm.start()
+                warm.join(timeout=60)
+            except Exception:  # noqa: BLE001 - jobs will start it again and report
+                _log.exception("could not start the job fork server")
+        self.warmed_up = True
         while not self._stop.is_set():
             try:
                 self._tick()
@@ -418,6 +431,9 @@ class EmbeddedJobQueue(JobQueue):
             checks["data_dir"] = "ok"
         except OSError as exc:
             checks["data_dir"] = f"not writable: {exc.strerror}"
-        alive = self.supervisor is not None and self.supervisor._thread.is_alive()
-        checks["supervisor"] = "ok" if alive else "not running"
+        supervisor = self.supervisor
+        if supervisor is None or not supervisor.thread_alive():
+            checks["supervisor"] = "not running"
+        else:
+            checks["supervisor"] = "ok" if supervisor.warmed_up else "starting"
         return checks

@@ -27,7 +27,7 @@ from ._base import write_atomically
 from ._results import pack_mesh
 
 __all__ = ["GenerateFunction", "execute_job", "job_process_main", "load_test_hook",
-           "mesher_problem", "run_mesh_job"]
+           "mesher_problem", "run_mesh_job", "warm_up"]
 
 GenerateFunction = Callable[..., Mesh]
 ProgressCallback = Callable[[Progress], None]
@@ -152,6 +152,10 @@ def execute_job(geometry_doc: dict, engine: str, *, progress_cb: ProgressCallbac
     summary = {"points": mesh.n_points, "triangles": mesh.n_triangles,
                "mesher_s": report["mesher_s"]}
     return "succeeded", {"summary": summary}, files
+
+
+def warm_up() -> None:
+    """Target of a do-nothing process: starting it readies the job process machinery."""
 
 
 class _Throttle:

@@ -1,0 +1,147 @@
+"""Job life-cycle tests over real HTTP: progress, cancellation, timeouts, crashes, limits.
+
+The server runs with the test-only ``FROD_TEST_HOOK`` (see ``service_conftest_helpers``): jobs
+whose geometry has a curve named ``slow_<tenths>`` or ``stubborn_<tenths>`` take that long, and
+a curve named ``pid`` makes the job write its process id where the test can find it.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+
+import httpx
+import pytest
+
+from service_conftest_helpers import (TEST_HOOK, ServiceProcess, mesher_missing, pid_alive,
+                                      read_events, square_geometry, submit, wait_finished,
+                                      wait_for, wait_pid_file)
+
+pytestmark = pytest.mark.skipif(bool(mesher_missing()), reason=str(mesher_missing()))
+
+TIMEOUT_S = 2.5
+MAX_TRIANGLES = 400
+
+
+@pytest.fixture(scope="module")
+def pid_dir(tmp_path_factory):
+    return tmp_path_factory.mktemp("pids")
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory, pid_dir):
+    service = ServiceProcess(tmp_path_factory.mktemp("jobs") / "data",
+                             FROD_TEST_HOOK=TEST_HOOK, FROD_TEST_PID_DIR=str(pid_dir),
+                             FROD_JOB_TIMEOUT_S=str(TIMEOUT_S),
+                             FROD_MAX_TRIANGLES=str(MAX_TRIANGLES),
+                             FROD_MAX_CONCURRENT_JOBS="2").start()
+    yield service
+    service.stop()
+
+
+@pytest.fixture()
+def client(server):
+    with httpx.Client(base_url=server.url, timeout=30) as http:
+        yield http
+
+
+def test_events_report_progress_while_running_and_end_with_the_job(client):
+    job = submit(client, square_geometry("progress", "slow_8")).json()
+    events = list(read_events(client, job["links"]["events"]))
+    kinds = [event for event, _, _ in events]
+    assert kinds[0] == "status" and kinds[-1] == "status"
+    rows = [data["rows"] for event, data, _ in events if event == "progress"]
+    assert len(rows) >= 2, events
+    assert rows == sorted(rows) and rows[-1] > rows[0]
+    statuses = [data["status"] for event, data, _ in events if event == "status"]
+    assert "running" in statuses and statuses[-1] == "succeeded"
+
+
+def test_event_stream_resumes_after_last_event_id(client):
+    job = submit(client, square_geometry("resume"), Prefer="wait=20").json()
+    events = list(read_events(client, job["links"]["events"]))
+    assert [e for e, _, _ in events] == ["status"] and events[0][1]["status"] == "succeeded"
+    # An EventSource reconnecting after the final event is told to stop (204).
+    response = client.get(job["links"]["events"], headers={"Last-Event-ID": events[-1][2]})
+    assert response.status_code == 204
+
+
+def test_results_are_409_until_the_job_succeeds(client):
+    job = submit(client, square_geometry("early", "slow_10")).json()
+    wait_for(client, job["id"], lambda j: j["status"] == "running")
+    for link in (job["links"]["mesh"]["msh41"], job["links"]["report"]):
+        response = client.get(link)
+        assert response.status_code == 409
+        assert response.json()["type"] == "/problems/job-not-finished"
+        assert response.json()["job_status"] == "running"
+    # A running job cannot be deleted, only cancelled.
+    assert client.delete(job["links"]["self"]).json()["status"] == "canceled"
+
+
+@pytest.mark.parametrize("behaviour", ["slow", "stubborn"])
+def test_cancel_stops_the_job_process_within_a_second(client, pid_dir, behaviour):
+    name = f"cancel{behaviour}"
+    job = submit(client, square_geometry(name, f"{behaviour}_100", "pid")).json()
+    pid = wait_pid_file(pid_dir, name)
+    wait_for(client, job["id"], lambda j: j["progress"]["rows"] >= 2)
+    started = time.monotonic()
+    response = client.delete(job["links"]["self"])
+    assert response.status_code == 200, response.text
+    assert response.json()["status"] == "canceled"
+    while pid_alive(pid) and time.monotonic() - started < 3:
+        time.sleep(0.02)
+    elapsed = time.monotonic() - started
+    assert not pid_alive(pid)
+    assert elapsed < 1.0, f"the {behaviour} job took {elapsed:.2f} s to stop"
+    done = client.get(job["links"]["self"]).json()
+    assert done["status"] == "canceled" and done["error"] is None
+    assert client.get(job["links"]["mesh"]["msh41"]).json()["type"] == \
+        "/problems/job-has-no-result"
+    # A canceled job is finished: deleting it now removes it.
+    assert client.delete(job["links"]["self"]).status_code == 204
+
+
+def test_cancel_a_queued_job_is_immediate(client):
+    # Two slow jobs fill both slots, so the third waits in the queue.
+    blockers = [submit(client, square_geometry(f"block{i}", "slow_30")).json() for i in range(2)]
+    queued = submit(client, square_geometry("waiting")).json()
+    assert client.get(queued["links"]["self"]).json()["status"] == "queued"
+    response = client.delete(queued["links"]["self"])
+    assert response.status_code == 200 and response.json()["status"] == "canceled"
+    assert response.json()["timings"]["started"] is None
+    for job in blockers:
+        client.delete(job["links"]["self"])
+
+
+def test_a_job_over_the_time_limit_is_killed_and_fails(client, pid_dir):
+    job = submit(client, square_geometry("overtime", "stubborn_100", "pid")).json()
+    pid = wait_pid_file(pid_dir, "overtime")
+    done = wait_finished(client, job["id"], timeout=TIMEOUT_S + 5)
+    assert done["status"] == "failed"
+    assert done["error"]["type"] == "/problems/job-timeout"
+    assert done["timings"]["run_s"] == pytest.approx(TIMEOUT_S, abs=1.0)
+    time.sleep(0.2)
+    assert not pid_alive(pid)
+
+
+def test_a_job_process_killed_by_sigkill_fails_with_the_reason(client, pid_dir):
+    job = submit(client, square_geometry("victim", "slow_100", "pid")).json()
+    pid = wait_pid_file(pid_dir, "victim")
+    wait_for(client, job["id"], lambda j: j["status"] == "running")
+    os.kill(pid, signal.SIGKILL)
+    done = wait_finished(client, job["id"], timeout=5)
+    assert done["status"] == "failed"
+    assert done["error"]["type"] == "/problems/job-crashed"
+    assert "SIGKILL" in done["error"]["detail"]
+    # The server carries on: the next job runs normally.
+    after = submit(client, square_geometry("survivor"), Prefer="wait=20")
+    assert after.json()["status"] == "succeeded"
+
+
+def test_a_mesh_over_the_triangle_limit_fails_cleanly(client):
+    fine = square_geometry("fine", step=1 / 40)  # 160 boundary points: far over 400 triangles
+    done = submit(client, fine, Prefer="wait=20").json()
+    assert done["status"] == "failed"
+    assert done["error"]["type"] == "/problems/mesh-limit-exceeded"
+    assert done["result"] is None
