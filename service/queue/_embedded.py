@@ -13,15 +13,13 @@ import errno
 import json
 import logging
 import multiprocessing
-import multiprocessing.connection
 import os
 import secrets
 import shutil
-import signal
 import socket
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -29,7 +27,8 @@ from ..problems import problem_body
 from ..settings import Settings
 from ._base import (IdempotencyConflict, JobNotFinished, JobPage, JobQueue, JobRecord, QueueStats,
                     SubmitOutcome, fingerprint_request, write_atomically)
-from ._runner import job_process_main, warm_up
+from ._process import JobProcess, wait_any
+from ._runner import warm_up
 from ._store import JobStore
 
 __all__ = ["EmbeddedJobQueue", "new_job_id"]
@@ -64,33 +63,13 @@ def _owner_is_dead(owner: str | None) -> bool:
     return False
 
 
-def _describe_exit(exitcode: int | None) -> str:
-    if exitcode is None:
-        return "the job process vanished"
-    if exitcode < 0:
-        try:
-            name = signal.Signals(-exitcode).name
-        except ValueError:
-            name = f"signal {-exitcode}"
-        return f"the job process was killed by {name}"
-    return f"the job process exited with status {exitcode} before reporting a result"
-
-
 @dataclass
 class _RunningJob:
     job_id: str
     attempt: int
-    process: Any
-    control: multiprocessing.connection.Connection
-    reports: multiprocessing.connection.Connection
-    deadline: float
-    outcome: tuple[str, dict] | None = None
-    kill_reason: str | None = None
-    cancel_sent_at: float | None = None
-    pending_progress: dict | None = None
+    process: JobProcess
     progress_written_at: float = 0.0
-    latest_progress: dict = field(default_factory=dict)
-    reports_closed: bool = False
+    pending_progress: dict | None = None
 
 
 class _Supervisor:
@@ -120,13 +99,11 @@ class _Supervisor:
         self._thread = threading.Thread(target=self._run, name="frod-supervisor", daemon=True)
         self._last_lease = 0.0
         self._last_recovery = 0.0
-        self.alive = False
         self.warmed_up = False
 
     # Thread control ---------------------------------------------------------------------------
     def start(self) -> None:
         _LIVE_TOKENS.add(self.token)
-        self.alive = True
         self._recover()
         self._thread.start()
 
@@ -143,10 +120,11 @@ class _Supervisor:
         self._stop.set()
         self.wake()
         self._thread.join(timeout=10)
-        for job in list(self.running.values()):
-            self._kill(job)
-        for job in list(self.running.values()):
-            job.process.join(timeout=2)
+        for job in self.running.values():
+            job.process.kill()
+        for job in self.running.values():
+            job.process.process.join(timeout=2)
+            job.process.close()
         requeued = self.store.requeue_owned(self.owner)
         if requeued:
             _log.info("returned %d running job(s) to the queue on shutdown", len(requeued))
@@ -154,7 +132,6 @@ class _Supervisor:
         _LIVE_TOKENS.discard(self.token)
         os.close(self._wake_r)
         os.close(self._wake_w)
-        self.alive = False
 
     def _run(self) -> None:
         if self.settings.job_start_method == "forkserver":
@@ -172,12 +149,8 @@ class _Supervisor:
             except Exception:  # noqa: BLE001 - the supervisor must outlive any one bad tick
                 _log.exception("supervisor tick failed")
                 time.sleep(self.tick_s)
-            waitables: list[Any] = [self._wake_r]
-            for job in self.running.values():
-                waitables.append(job.process.sentinel)
-                if not job.reports_closed:
-                    waitables.append(job.reports)
-            multiprocessing.connection.wait(waitables, timeout=self.tick_s)
+            wait_any([job.process for job in self.running.values()], [self._wake_r],
+                     self.tick_s)
             try:
                 while os.read(self._wake_r, 4096):
                     pass
@@ -188,16 +161,24 @@ class _Supervisor:
     # One round of supervision -----------------------------------------------------------------
     def _tick(self) -> None:
         now = time.monotonic()
+        cancels = set()
+        if self.running:
+            cancels = {job_id for job_id, attempt, cancel in self.store.owned_running(self.owner)
+                       if cancel and job_id in self.running
+                       and self.running[job_id].attempt == attempt}
         for job in list(self.running.values()):
-            self._drain(job)
-        self._handle_cancel_requests(now)
-        for job in list(self.running.values()):
-            if job.kill_reason is None and job.outcome is None and now > job.deadline:
-                job.kill_reason = "timeout"
-                self._kill(job)
-            self._flush_progress(job, now)
-            if not job.process.is_alive() or job.outcome is not None:
+            progress = job.process.poll()
+            if progress is not None:
+                job.pending_progress = progress
+            job.process.enforce(cancel_requested=job.job_id in cancels, now=now)
+            if job.process.done:
                 self._conclude(job)
+            elif job.pending_progress is not None and \
+                    now - job.progress_written_at >= self.progress_interval_s:
+                self.store.update_progress(job.job_id, self.owner, job.attempt,
+                                           job.pending_progress)
+                job.pending_progress = None
+                job.progress_written_at = now
         if now - self._last_lease >= self.lease_renew_s:
             self._last_lease = now
             if self.running:
@@ -214,85 +195,14 @@ class _Supervisor:
         for job_id in failed:
             _log.warning("job %s was interrupted twice; it failed", job_id)
 
-    def _drain(self, job: _RunningJob) -> None:
-        while not job.reports_closed:
-            try:
-                if not job.reports.poll():
-                    return
-                kind, payload = job.reports.recv()
-            except (EOFError, OSError):
-                job.reports_closed = True
-                return
-            if kind == "progress":
-                job.pending_progress = payload
-                job.latest_progress = payload
-            else:
-                job.outcome = (kind, payload)
-
-    def _handle_cancel_requests(self, now: float) -> None:
-        if not self.running:
-            return
-        for job_id, attempt, cancel in self.store.owned_running(self.owner):
-            job = self.running.get(job_id)
-            if job is None or job.attempt != attempt or not cancel:
-                continue
-            if job.cancel_sent_at is None:
-                job.cancel_sent_at = now
-                try:
-                    job.control.send("cancel")
-                except OSError:
-                    pass
-            elif job.kill_reason is None and now - job.cancel_sent_at > self.cancel_grace_s:
-                # The job did not notice in time (long row, or it ignores the flag): end it.
-                job.kill_reason = "canceled"
-                self._kill(job)
-
-    def _flush_progress(self, job: _RunningJob, now: float) -> None:
-        if job.pending_progress is not None and now - job.progress_written_at >= \
-                self.progress_interval_s:
-            self.store.update_progress(job.job_id, self.owner, job.attempt, job.pending_progress)
-            job.pending_progress = None
-            job.progress_written_at = now
-
     def _conclude(self, job: _RunningJob) -> None:
-        if job.outcome is None:
-            # The process is gone: a final message may still sit in the pipe.
-            self._drain(job)
-        if job.outcome is None and job.process.is_alive():
-            return
-        status, details, result, error = "failed", {}, None, None
-        if job.outcome is not None and job.kill_reason != "timeout":
-            status, details = job.outcome
-        elif job.kill_reason == "canceled":
-            status = "canceled"
-        if job.kill_reason == "timeout":
-            status = "failed"
-            error = problem_body(
-                504, "job-timeout",
-                f"The job ran longer than the limit of {self.settings.job_timeout_s:g} s and "
-                "was stopped.", title="Job timed out")
-        elif status == "failed":
-            error = details.get("error") or problem_body(
-                500, "job-crashed", _describe_exit(job.process.exitcode) + ".",
-                title="Job process crashed")
-        elif status == "succeeded":
-            result = {"summary": details["summary"], "files": details["files"]}
-        if job.process.is_alive():
-            job.process.join(timeout=1.0)
-            if job.process.is_alive():
-                self._kill(job)
-        job.process.join(timeout=1.0)
-        self.store.finish(job.job_id, status, owner=self.owner, attempt=job.attempt,
-                          error=error, result=result, progress=job.latest_progress)
-        for conn in (job.control, job.reports):
-            conn.close()
+        outcome = job.process.outcome()
+        result = None
+        if outcome.status == "succeeded":
+            result = {"summary": outcome.summary, "files": outcome.files}
+        self.store.finish(job.job_id, outcome.status, owner=self.owner, attempt=job.attempt,
+                          error=outcome.error, result=result, progress=outcome.progress)
         del self.running[job.job_id]
-
-    def _kill(self, job: _RunningJob) -> None:
-        try:
-            job.process.kill()
-        except (OSError, AttributeError, ValueError):
-            pass
 
     def _start_claimed(self) -> None:
         capacity = self.settings.max_concurrent_jobs - len(self.running)
@@ -301,7 +211,11 @@ class _Supervisor:
                                    lease_s=self.lease_s)
         for job_id, engine, attempt in claimed:
             try:
-                self._launch(job_id, engine, attempt)
+                process = JobProcess(self._context, self.queue.job_dir(job_id), engine=engine,
+                                     max_triangles=self.settings.max_triangles,
+                                     test_hook=self.settings.test_hook,
+                                     timeout_s=self.settings.job_timeout_s,
+                                     cancel_grace_s=self.cancel_grace_s)
             except Exception as exc:  # noqa: BLE001 - a job that cannot start fails, not us
                 _log.exception("could not start job %s", job_id)
                 self.store.finish(job_id, "failed", owner=self.owner, attempt=attempt,
@@ -309,21 +223,8 @@ class _Supervisor:
                                                      f"The job process could not start "
                                                      f"({type(exc).__name__}).",
                                                      title="Job could not start"))
-
-    def _launch(self, job_id: str, engine: str, attempt: int) -> None:
-        control_r, control_w = self._context.Pipe(duplex=False)
-        reports_r, reports_w = self._context.Pipe(duplex=False)
-        process = self._context.Process(
-            target=job_process_main, name=f"frod-job-{job_id}", daemon=True,
-            args=(str(self.queue.job_dir(job_id)), engine, self.settings.max_triangles,
-                  self.settings.test_hook, control_r, reports_w))
-        process.start()
-        # Our copies of the child's ends must go, or end-of-file would never be seen.
-        control_r.close()
-        reports_w.close()
-        self.running[job_id] = _RunningJob(
-            job_id=job_id, attempt=attempt, process=process, control=control_w,
-            reports=reports_r, deadline=time.monotonic() + self.settings.job_timeout_s)
+                continue
+            self.running[job_id] = _RunningJob(job_id=job_id, attempt=attempt, process=process)
 
 
 class EmbeddedJobQueue(JobQueue):

@@ -1,0 +1,191 @@
+"""One supervised job process: start it, relay its messages, cancel it, time it out, end it.
+
+Both backends use :class:`JobProcess`: the embedded supervisor for each job it runs, the RQ work
+horse for its one job. The process runs :func:`service.queue._runner.job_process_main` in the
+job's local folder.
+"""
+
+from __future__ import annotations
+
+import multiprocessing.connection
+import signal
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ..problems import problem_body
+from ._runner import job_process_main
+
+__all__ = ["JobOutcome", "JobProcess", "describe_exit"]
+
+
+def describe_exit(exitcode: int | None) -> str:
+    """Human description of how a job process ended without reporting a result."""
+    if exitcode is None:
+        return "the job process vanished"
+    if exitcode < 0:
+        try:
+            name = signal.Signals(-exitcode).name
+        except ValueError:
+            name = f"signal {-exitcode}"
+        return f"the job process was killed by {name}"
+    return f"the job process exited with status {exitcode} before reporting a result"
+
+
+@dataclass(frozen=True)
+class JobOutcome:
+    """How a job process ended.
+
+    ``files`` (for a success) maps ``mesh``/``report`` to ``{file, sha256, bytes}`` records of
+    files in the job folder; ``error`` (for a failure) is a problem document.
+    """
+
+    status: str
+    error: dict[str, Any] | None
+    summary: dict[str, Any] | None
+    files: dict[str, Any] | None
+    progress: dict[str, Any]
+
+
+class JobProcess:
+    """A running job process and what its supervisor knows about it.
+
+    Parameters
+    ----------
+    context : multiprocessing context
+        How to start the process (``forkserver``, ``spawn`` or ``fork``).
+    job_dir : Path
+        Folder holding ``geometry.json``; the results are written into it.
+    engine, max_triangles, test_hook
+        Passed to :func:`~service.queue._runner.execute_job`.
+    timeout_s : float
+        Run time after which the process is killed and the job fails.
+    cancel_grace_s : float
+        How long a cancelled job may take to stop by itself before it is killed.
+    """
+
+    def __init__(self, context: Any, job_dir: Path, *, engine: str, max_triangles: int | None,
+                 test_hook: str | None, timeout_s: float, cancel_grace_s: float = 0.4) -> None:
+        control_r, self._control = context.Pipe(duplex=False)
+        self._reports, reports_w = context.Pipe(duplex=False)
+        self.process = context.Process(
+            target=job_process_main, name=f"frod-job-{Path(job_dir).name}", daemon=True,
+            args=(str(job_dir), engine, max_triangles, test_hook, control_r, reports_w))
+        self.process.start()
+        # Our copies of the child's ends must go, or end-of-file would never be seen.
+        control_r.close()
+        reports_w.close()
+        self.deadline = time.monotonic() + timeout_s
+        self.timeout_s = timeout_s
+        self.cancel_grace_s = cancel_grace_s
+        self._message: tuple[str, dict] | None = None
+        self._kill_reason: str | None = None
+        self._cancel_sent_at: float | None = None
+        self._reports_closed = False
+        self.latest_progress: dict[str, Any] = {}
+        self._unreported_progress = False
+
+    # What to wait on --------------------------------------------------------------------------
+    def waitables(self) -> list[Any]:
+        """Objects for :func:`multiprocessing.connection.wait` that wake on news of this job."""
+        items: list[Any] = [self.process.sentinel]
+        if not self._reports_closed:
+            items.append(self._reports)
+        return items
+
+    # News -------------------------------------------------------------------------------------
+    def poll(self) -> dict[str, Any] | None:
+        """Read what the process sent; the newest progress not yet returned, if any."""
+        while not self._reports_closed:
+            try:
+                if not self._reports.poll():
+                    break
+                kind, payload = self._reports.recv()
+            except (EOFError, OSError):
+                self._reports_closed = True
+                break
+            if kind == "progress":
+                self.latest_progress = payload
+                self._unreported_progress = True
+            else:
+                self._message = (kind, payload)
+        if self._unreported_progress:
+            self._unreported_progress = False
+            return self.latest_progress
+        return None
+
+    def enforce(self, *, cancel_requested: bool, now: float | None = None) -> None:
+        """Apply the time limit and a pending cancellation (ask first, then kill)."""
+        now = time.monotonic() if now is None else now
+        if self._message is not None or self._kill_reason is not None:
+            return
+        if now > self.deadline:
+            self._kill_reason = "timeout"
+            self.kill()
+        elif cancel_requested:
+            if self._cancel_sent_at is None:
+                self._cancel_sent_at = now
+                try:
+                    self._control.send("cancel")
+                except OSError:
+                    pass
+            elif now - self._cancel_sent_at > self.cancel_grace_s:
+                # It did not notice in time (a long row, or it ignores the flag): end it.
+                self._kill_reason = "canceled"
+                self.kill()
+
+    @property
+    def done(self) -> bool:
+        """Whether the job has an outcome (the process reported one, or is gone)."""
+        return self._message is not None or not self.process.is_alive()
+
+    def kill(self) -> None:
+        """SIGKILL the process (no-op once it is gone)."""
+        try:
+            self.process.kill()
+        except (OSError, AttributeError, ValueError):
+            pass
+
+    def outcome(self) -> JobOutcome:
+        """End the process (if it lingers after reporting) and say how the job ended."""
+        self.poll()  # a final message may sit in the pipe after the process exited
+        if self.process.is_alive():
+            self.process.join(timeout=1.0)
+            if self.process.is_alive():
+                self.kill()
+        self.process.join(timeout=2.0)
+        self.close()
+        error = summary = files = None
+        status = "failed"
+        if self._kill_reason == "timeout":
+            error = problem_body(504, "job-timeout", f"The job ran longer than the limit of "
+                                 f"{self.timeout_s:g} s and was stopped.", title="Job timed out")
+        elif self._message is not None:
+            status, details = self._message
+            error = details.get("error")
+            summary = details.get("summary")
+            files = details.get("files")
+        elif self._kill_reason == "canceled":
+            status = "canceled"
+        else:
+            error = problem_body(500, "job-crashed", describe_exit(self.process.exitcode) + ".",
+                                 title="Job process crashed")
+        return JobOutcome(status=status, error=error, summary=summary, files=files,
+                          progress=dict(self.latest_progress))
+
+    def close(self) -> None:
+        """Release the pipes."""
+        for conn in (self._control, self._reports):
+            try:
+                conn.close()
+            except OSError:
+                pass
+
+
+def wait_any(processes: list[JobProcess], extra: list[Any], timeout: float) -> None:
+    """Sleep until one of the processes has news, an ``extra`` object is ready, or timeout."""
+    waitables = list(extra)
+    for process in processes:
+        waitables.extend(process.waitables())
+    multiprocessing.connection.wait(waitables, timeout=timeout)
