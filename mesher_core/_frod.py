@@ -1,0 +1,64 @@
+"""The Frontal Delaunay Method: initial triangulation, background, frontal rows."""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from ._exceptions import MeshingCancelled, MeshLimitExceeded
+from ._geometry import Geometry
+from ._initial import initial_triangulation
+from ._mesh import Mesh
+from .background import build_background
+from .frontal import FrontalRows
+
+__all__ = ["frod_mesh", "MAX_ROWS"]
+
+#: A guard, never reached on sane input: fronts advance one spacing per row.
+MAX_ROWS = 100_000
+
+
+def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
+              should_cancel: Callable[[], bool] | None = None,
+              max_triangles: int | None = None, spacing_exponent: float = 1.0) -> Mesh:
+    """Mesh ``geometry`` with FroD; see :func:`mesher_core.generate`."""
+    from ._engine import Progress  # the engine module defines the public progress record
+
+    background = build_background(geometry, exponent=spacing_exponent)
+    tri, graph = initial_triangulation(geometry)
+    if progress is not None:
+        progress(Progress("background", nodes=tri.n_vertices))
+    rows = FrontalRows(tri, background.spacing, geometry.tolerance,
+                       [curve.kind != "farfield" for curve in geometry.curves])
+    while rows.rows < MAX_ROWS:
+        if should_cancel is not None and should_cancel():
+            raise MeshingCancelled(f"cancelled after {rows.rows} frontal rows")
+        inserted = rows.row()
+        if max_triangles is not None and 2 * tri.n_vertices > max_triangles:
+            raise MeshLimitExceeded(
+                f"the mesh would exceed the limit of {max_triangles} triangles "
+                f"(about {2 * tri.n_vertices} after {rows.rows} rows)")
+        if progress is not None:
+            progress(Progress("isotropic", rows=rows.rows, nodes=tri.n_vertices,
+                              triangles=2 * tri.n_vertices))
+        if inserted == 0:
+            break
+    triangles = tri.triangles()
+    if max_triangles is not None and len(triangles) > max_triangles:
+        raise MeshLimitExceeded(f"the mesh has {len(triangles)} triangles, more than the "
+                                f"limit of {max_triangles}")
+    return Mesh(
+        points=tri.points(),
+        triangles=triangles,
+        boundary_edges={curve.name: graph.segments[graph.segment_curve == k]
+                        for k, curve in enumerate(geometry.curves)},
+        curve_kinds={c.name: c.kind for c in geometry.curves},
+        cell_data={"layer": np.full(len(triangles), -1, dtype=np.int64),
+                   "protected": np.zeros(len(triangles), dtype=np.int8)},
+        info={"engine": "frod", "tolerance": geometry.tolerance, "rows": rows.rows,
+              "nodes_inserted": rows.nodes, "discarded": rows.discarded, "merged": rows.merged,
+              "splits": rows.splits, "insert_failures": rows.failed,
+              "repair_nodes": background.repair_nodes,
+              "unrepaired_liaisons": background.unrepaired},
+    )

@@ -1,0 +1,163 @@
+"""The background mesh: boundary spacing, illicit-liaison repair, the spacing field.
+
+Algorithm page, pipeline steps 2 and 3: the constrained triangulation of the boundary nodes
+carries ``h`` (the mean length of a node's boundary faces), interpolated linearly inside each
+triangle. Where a background triangle joins two curves the user wants disconnected, the fine
+spacing of one would leak across the gap; background nodes at the largest ill-connecting
+circumcentres break those connections.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._geometry import BoundaryGraph, Geometry
+from .._initial import initial_triangulation
+from ..kernel._cdt_cy import Triangulation
+from ._spacing_cy import SpacingField
+
+__all__ = ["Background", "boundary_spacing", "build_background"]
+
+#: Repair gives up after this many background nodes per disconnect pair (a safety net: the
+#: paper needed one node between main element and flap).
+MAX_REPAIR_NODES_PER_PAIR = 500
+
+
+@dataclass(frozen=True, eq=False)
+class Background:
+    """The background mesh and its spacing field.
+
+    Attributes
+    ----------
+    triangulation : Triangulation
+        Boundary nodes plus repair nodes.
+    h : ndarray
+        Spacing at every background vertex.
+    spacing : SpacingField
+        ``h`` interpolated (walk location, linear or power law).
+    repair_nodes : int
+        Background nodes added by the illicit-liaison repair.
+    unrepaired : int
+        Illicit triangles left when the repair gave up (0 normally).
+    mean_gradient : float
+        Area-weighted mean ``|grad h|`` of the initial triangulation.
+    """
+
+    triangulation: Triangulation
+    h: np.ndarray
+    spacing: SpacingField
+    repair_nodes: int
+    unrepaired: int
+    mean_gradient: float
+
+
+def boundary_spacing(graph: BoundaryGraph) -> np.ndarray:
+    """``h`` at each boundary node: the mean length of its boundary faces."""
+    seg = graph.segments
+    length = np.hypot(*(graph.points[seg[:, 1]] - graph.points[seg[:, 0]]).T)
+    total = np.zeros(len(graph.points))
+    count = np.zeros(len(graph.points))
+    np.add.at(total, seg[:, 0], length)
+    np.add.at(total, seg[:, 1], length)
+    np.add.at(count, seg[:, 0], 1)
+    np.add.at(count, seg[:, 1], 1)
+    return total / np.maximum(count, 1)
+
+
+def _circumcircles(points: np.ndarray, triangles: np.ndarray):
+    a, b, c = (points[triangles[:, k]] for k in range(3))
+    bx, by = (b - a).T
+    cx, cy = (c - a).T
+    d = 2.0 * (bx * cy - by * cx)
+    b2 = bx * bx + by * by
+    c2 = cx * cx + cy * cy
+    ux = (cy * b2 - by * c2) / d
+    uy = (bx * c2 - cx * b2) / d
+    centre = a + np.column_stack([ux, uy])
+    return centre, np.hypot(ux, uy)
+
+
+def _mean_gradient(points: np.ndarray, triangles: np.ndarray, h: np.ndarray) -> float:
+    a, b, c = (points[triangles[:, k]] for k in range(3))
+    ha, hb, hc = (h[triangles[:, k]] for k in range(3))
+    det = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    gx = ((hb - ha) * (c[:, 1] - a[:, 1]) - (hc - ha) * (b[:, 1] - a[:, 1])) / det
+    gy = ((hc - ha) * (b[:, 0] - a[:, 0]) - (hb - ha) * (c[:, 0] - a[:, 0])) / det
+    area = 0.5 * np.abs(det)
+    return float(np.sum(np.hypot(gx, gy) * area) / max(np.sum(area), 1e-300))
+
+
+def _illicit(triangles: np.ndarray, membership: np.ndarray, pairs) -> np.ndarray:
+    """Triangles with an edge that joins the two curves of a disconnect pair."""
+    bad = np.zeros(len(triangles), dtype=bool)
+    for i, j in pairs:
+        mi = membership[:, i]
+        mj = membership[:, j]
+        for u, v in ((0, 1), (1, 2), (2, 0)):
+            a = triangles[:, u]
+            b = triangles[:, v]
+            bad |= (mi[a] & mj[b]) | (mj[a] & mi[b])
+    return bad
+
+
+def build_background(geometry: Geometry, exponent: float = 1.0) -> Background:
+    """Build the background mesh and its spacing field for ``geometry``.
+
+    Parameters
+    ----------
+    geometry : Geometry
+        Validated geometry; its ``disconnect`` pairs drive the liaison repair.
+    exponent : float
+        1 for linear interpolation of ``h``; q < 1 interpolates ``h**q`` (a power law that
+        carries fine spacing further in).
+    """
+    tri, graph = initial_triangulation(geometry)
+    h = list(boundary_spacing(graph))
+    n_boundary = len(graph.points)
+    points = tri.points()
+    triangles = tri.triangles()
+    gradient = _mean_gradient(points, triangles, np.asarray(h))
+    names = {c.name: k for k, c in enumerate(geometry.curves)}
+    pairs = [(names[a], names[b]) for a, b in geometry.disconnect]
+    repair = 0
+    unrepaired = 0
+    if pairs:
+        membership = np.zeros((n_boundary, len(geometry.curves)), dtype=bool)
+        for k, nodes in enumerate(graph.curve_nodes):
+            membership[nodes, k] = True
+        budget = MAX_REPAIR_NODES_PER_PAIR * len(pairs)
+        refused: set[tuple[int, int, int]] = set()
+        while True:
+            triangles = tri.triangles()
+            points = tri.points()
+            extended = np.zeros((len(points), membership.shape[1]), dtype=bool)
+            extended[:n_boundary] = membership
+            bad = np.flatnonzero(_illicit(triangles, extended, pairs))
+            bad = np.array([t for t in bad if tuple(sorted(triangles[t])) not in refused],
+                           dtype=np.int64)
+            if bad.size == 0 or repair >= budget:
+                unrepaired = int(bad.size)
+                break
+            centre, radius = _circumcircles(points, triangles[bad])
+            k = int(np.argmax(radius))
+            corners = triangles[bad[k]]
+            field = SpacingField(tri, np.asarray(h))
+            inserted = False
+            # The circumcentre is equidistant from the ill-connected curves; if it falls outside
+            # the fluid (a very obtuse triangle), the centroid still breaks the connection.
+            for x, y in (centre[k], points[corners].mean(axis=0)):
+                h_interp = float(field([[x, y]])[0])
+                h_new = max(min(h[c] for c in corners) + 0.5 * gradient * radius[k], h_interp)
+                v = tri.insert_point(float(x), float(y))
+                if v >= 0:
+                    h.append(h_new)
+                    repair += 1
+                    inserted = True
+                    break
+            if not inserted:
+                refused.add(tuple(sorted(corners)))
+    h_array = np.asarray(h, dtype=np.float64)
+    return Background(tri, h_array, SpacingField(tri, h_array, exponent), repair, unrepaired,
+                      gradient)

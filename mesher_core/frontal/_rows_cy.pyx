@@ -1,0 +1,533 @@
+# cython: language_level=3
+"""Isotropic frontal rows of the Frontal Delaunay Method (paper section 3.3).
+
+One row: find the frontal edges (an edge between a bad triangle and a good one, or a bad
+triangle's wall/wake/boundary face), build one new node per edge, test its spacing against the
+old nodes (Delaunay neighbours) and the row's other new nodes (a multi-level hash grid), then
+insert the row's accepted nodes by Bowyer-Watson. Only triangles around the nodes inserted by
+a row can hold the next row's frontal edges, so each row only looks there.
+"""
+
+from libc.stdlib cimport malloc, realloc, free
+from libc.string cimport memset
+from libc.math cimport sqrt, floor, frexp, ldexp
+import numpy as np
+cimport numpy as cnp
+
+from mesher_core.kernel._cdt_cy cimport (
+    Triangulation, INF, T_DEAD, T_OUTSIDE, T_PROTECTED, INSERT_NO_MEMORY)
+from mesher_core.background._spacing_cy cimport SpacingField
+
+cnp.import_array()
+
+# ---------------------------------------------------------------- the method's constants
+#: A triangle is good when its shortest edge is at least this share of its longest.
+GOOD_RATIO = 0.65
+#: ... and its longest edge is at most this many local spacings (our addition: without it a
+#: large but well-shaped triangle of the initial triangulation would count as finished).
+GOOD_SIZE = 1.5
+#: A frontal edge (not a boundary face) longer than this many spacings is split at its midpoint.
+SPLIT_FACTOR = 2.0
+#: New triangles are clipped to edge ratios within GOOD_RATIO * CLIP_MARGIN, safely good.
+CLIP_MARGIN = 1.05
+#: Spacing searches among old nodes give up (and discard the node) past this many triangles.
+MAX_SEARCH = 4096
+
+CONSTANTS = {"GOOD_RATIO": GOOD_RATIO, "GOOD_SIZE": GOOD_SIZE, "SPLIT_FACTOR": SPLIT_FACTOR,
+             "CLIP_MARGIN": CLIP_MARGIN, "MAX_SEARCH": MAX_SEARCH}
+
+cdef double C_GOOD_RATIO2 = GOOD_RATIO * GOOD_RATIO
+cdef double C_GOOD_SIZE = GOOD_SIZE
+cdef double C_SPLIT = SPLIT_FACTOR
+cdef double C_CLIP = GOOD_RATIO * CLIP_MARGIN
+cdef double TWO_OVER_SQRT3 = 1.1547005383792515
+cdef int C_MAX_SEARCH = MAX_SEARCH
+
+
+cdef inline int nxt(int i) noexcept nogil:
+    return 1 if i == 0 else (2 if i == 1 else 0)
+
+cdef inline int prv(int i) noexcept nogil:
+    return 2 if i == 0 else (0 if i == 1 else 1)
+
+
+cdef inline double seg_dist2(double px, double py, double ax, double ay,
+                             double bx, double by) noexcept nogil:
+    cdef double dx = bx - ax, dy = by - ay, t, qx, qy
+    cdef double l2 = dx * dx + dy * dy
+    t = 0.0 if l2 == 0.0 else ((px - ax) * dx + (py - ay) * dy) / l2
+    if t < 0.0:
+        t = 0.0
+    elif t > 1.0:
+        t = 1.0
+    qx = ax + t * dx - px
+    qy = ay + t * dy - py
+    return qx * qx + qy * qy
+
+
+cdef class FrontalRows:
+    """Runs isotropic frontal rows on a classified constrained triangulation.
+
+    Parameters
+    ----------
+    tri : Triangulation
+        The mesh being built (classified; outside triangles are never touched).
+    spacing : SpacingField
+        The background spacing ``h``.
+    tolerance : float
+        The spacing tolerance ``a``: no two nodes closer than ``a h``.
+    frontal_curves : sequence of bool
+        Per curve id: whether the curve's faces start fronts (False for far fields).
+    """
+
+    cdef Triangulation tri
+    cdef SpacingField spacing
+    cdef double a
+    cdef unsigned char* frontal_curve
+    cdef int n_curve_slots
+    cdef int* cand
+    cdef int n_cand
+    cdef int cand_cap
+    cdef unsigned int* estamp
+    cdef int estamp_cap
+    cdef unsigned int stamp
+    # the row's new nodes
+    cdef double* nx_
+    cdef double* ny_
+    cdef double* nr_
+    cdef int* nhint
+    cdef unsigned char* nstate     # 0 alive, 1 merged away, 2 merged into (re-check old nodes)
+    cdef int n_new
+    cdef int new_cap
+    # multi-level hash grid of the row's new nodes
+    cdef long long* hkey
+    cdef int* hhead
+    cdef int* hnext
+    cdef int hcap
+    cdef unsigned long long levels_lo
+    cdef unsigned long long levels_hi
+    cdef int* inserted
+    cdef int n_inserted
+    cdef int ins_cap
+    cdef public long rows, nodes, discarded, merged, splits, failed
+
+    def __cinit__(self, Triangulation tri, SpacingField spacing, double tolerance, frontal_curves):
+        cdef Py_ssize_t i
+        flags = np.asarray(frontal_curves, dtype=bool)
+        self.tri = tri
+        self.spacing = spacing
+        self.a = tolerance
+        self.n_curve_slots = flags.shape[0] + 1
+        self.frontal_curve = <unsigned char*>malloc(self.n_curve_slots)
+        self.cand = NULL
+        self.estamp = NULL
+        self.nx_ = self.ny_ = self.nr_ = NULL
+        self.nhint = NULL
+        self.nstate = NULL
+        self.hkey = NULL
+        self.hhead = NULL
+        self.hnext = NULL
+        self.inserted = NULL
+        self.n_cand = self.cand_cap = self.estamp_cap = self.n_new = self.new_cap = 0
+        self.hcap = self.n_inserted = self.ins_cap = 0
+        self.stamp = 0
+        self.rows = self.nodes = self.discarded = self.merged = self.splits = self.failed = 0
+        if self.frontal_curve == NULL:
+            raise MemoryError()
+        self.frontal_curve[0] = 0
+        for i in range(flags.shape[0]):
+            self.frontal_curve[i + 1] = 1 if flags[i] else 0
+        self._seed_all()
+
+    def __dealloc__(self):
+        free(self.frontal_curve); free(self.cand); free(self.estamp)
+        free(self.nx_); free(self.ny_); free(self.nr_); free(self.nhint); free(self.nstate)
+        free(self.hkey); free(self.hhead); free(self.hnext); free(self.inserted)
+
+    cdef int push_candidate(self, int t) noexcept nogil:
+        cdef void* p
+        cdef int cap
+        if self.n_cand >= self.cand_cap:
+            cap = 1024 if self.cand_cap == 0 else 2 * self.cand_cap
+            p = realloc(self.cand, cap * sizeof(int))
+            if p == NULL:
+                return -1
+            self.cand = <int*>p
+            self.cand_cap = cap
+        self.cand[self.n_cand] = t
+        self.n_cand += 1
+        return 0
+
+    def _seed_all(self):
+        cdef int t
+        for t in range(self.tri.nt):
+            if not (self.tri.tf[t] & (T_DEAD | T_OUTSIDE)) and not self.tri.is_ghost(t):
+                if self.push_candidate(t) != 0:
+                    raise MemoryError()
+
+    # ------------------------------------------------------------ classification
+
+    cdef bint fluid(self, int t) noexcept nogil:
+        return not (self.tri.tf[t] & (T_DEAD | T_OUTSIDE)) and not self.tri.is_ghost(t)
+
+    cdef bint good(self, int t) noexcept nogil:
+        """Well shaped and not larger than the local spacing; protected wedges count as good."""
+        cdef int a = self.tri.tv[3 * t], b = self.tri.tv[3 * t + 1], c = self.tri.tv[3 * t + 2]
+        cdef double ax, ay, bx, by, cx, cy, l0, l1, l2, mn, mx, h
+        if self.tri.tf[t] & T_PROTECTED:
+            return True
+        ax = self.tri.xy[2 * a]
+        ay = self.tri.xy[2 * a + 1]
+        bx = self.tri.xy[2 * b]
+        by = self.tri.xy[2 * b + 1]
+        cx = self.tri.xy[2 * c]
+        cy = self.tri.xy[2 * c + 1]
+        l0 = (bx - cx) * (bx - cx) + (by - cy) * (by - cy)
+        l1 = (cx - ax) * (cx - ax) + (cy - ay) * (cy - ay)
+        l2 = (ax - bx) * (ax - bx) + (ay - by) * (ay - by)
+        mn = min(l0, min(l1, l2))
+        mx = max(l0, max(l1, l2))
+        if mn < C_GOOD_RATIO2 * mx:
+            return False
+        h = self.spacing.at((ax + bx + cx) / 3.0, (ay + by + cy) / 3.0)
+        return mx <= C_GOOD_SIZE * C_GOOD_SIZE * h * h
+
+    # ------------------------------------------------------------ one row
+
+    cdef int reserve_stamps(self) noexcept nogil:
+        cdef int n = 3 * self.tri.nt_cap
+        cdef void* p
+        if n > self.estamp_cap:
+            p = realloc(self.estamp, n * sizeof(unsigned int))
+            if p == NULL:
+                return -1
+            self.estamp = <unsigned int*>p
+            memset(&self.estamp[self.estamp_cap], 0, (n - self.estamp_cap) * sizeof(unsigned int))
+            self.estamp_cap = n
+        return 0
+
+    cdef void consider(self, int t) noexcept nogil:
+        cdef int i, e, code, n
+        cdef bint tg
+        if not self.fluid(t) or (self.tri.tf[t] & T_PROTECTED):
+            return
+        tg = self.good(t)
+        for i in range(3):
+            e = 3 * t + i
+            code = self.tri.tn[e]
+            n = code // 3
+            if tg:
+                if self.tri.tc[e] == 0 and self.fluid(n) and not self.good(n):
+                    self.front_edge(n, code % 3)
+            elif self.tri.tc[e] != 0:
+                if self.tri.tc[e] < self.n_curve_slots and self.frontal_curve[self.tri.tc[e]]:
+                    self.front_edge(t, i)
+            elif self.fluid(n) and self.good(n):
+                self.front_edge(t, i)
+
+    cdef void front_edge(self, int t, int i) noexcept nogil:
+        """Build the new node of the frontal edge opposite vertex i of the bad triangle t."""
+        cdef int A, B
+        cdef double ax, ay, bx, by, dx, dy, l, mx, my, nx, ny, hm, dn, denom, alt, rho, px, py
+        if self.estamp[3 * t + i] == self.stamp:
+            return
+        self.estamp[3 * t + i] = self.stamp
+        A = self.tri.tv[3 * t + nxt(i)]
+        B = self.tri.tv[3 * t + prv(i)]
+        ax = self.tri.xy[2 * A]
+        ay = self.tri.xy[2 * A + 1]
+        bx = self.tri.xy[2 * B]
+        by = self.tri.xy[2 * B + 1]
+        dx = bx - ax
+        dy = by - ay
+        l = sqrt(dx * dx + dy * dy)
+        mx = 0.5 * (ax + bx)
+        my = 0.5 * (ay + by)
+        nx = -dy / l
+        ny = dx / l
+        hm = self.spacing.at(mx, my)
+        if self.tri.tc[3 * t + i] == 0 and l > C_SPLIT * hm:
+            self.splits += 1
+            self.add_candidate(mx, my, t)
+            return
+        # Altitude of an equilateral triangle of side h, corrected for the spacing gradient
+        # along the normal (the paper's l = h_M / (2/sqrt(3) - n.grad h / 2)).
+        dn = nx * self.spacing.grad_x + ny * self.spacing.grad_y
+        denom = TWO_OVER_SQRT3 - 0.5 * dn
+        if denom < 0.5:
+            denom = 0.5
+        alt = hm / denom
+        rho = sqrt(alt * alt + 0.25 * l * l)
+        # clip so that the new triangle (A, B, P) is itself good
+        if rho < C_CLIP * l:
+            rho = C_CLIP * l
+        elif rho * C_CLIP > l and rho > l / C_CLIP:
+            rho = l / C_CLIP
+        alt = sqrt(rho * rho - 0.25 * l * l)
+        px = mx + alt * nx
+        py = my + alt * ny
+        self.add_candidate(px, py, t)
+
+    cdef bint near_old_node(self, double px, double py, double r, int start) noexcept nogil:
+        """Is any mesh node within r of P? Searches the triangles that meet the disc."""
+        cdef int n_stack = 1, count = 0, t, k, v, n, a, b
+        cdef double r2 = r * r, dx, dy
+        cdef unsigned int mark
+        self.tri.epoch += 2
+        mark = self.tri.epoch
+        if self.tri.reserve_int(&self.tri.stack, &self.tri.stack_cap, 64) != 0:
+            return True
+        self.tri.stack[0] = start
+        self.tri.tmark[start] = mark
+        while n_stack > 0:
+            n_stack -= 1
+            t = self.tri.stack[n_stack]
+            count += 1
+            if count > C_MAX_SEARCH:
+                return True
+            for k in range(3):
+                v = self.tri.tv[3 * t + k]
+                if v == INF:
+                    continue
+                dx = self.tri.xy[2 * v] - px
+                dy = self.tri.xy[2 * v + 1] - py
+                if dx * dx + dy * dy < r2:
+                    return True
+            for k in range(3):
+                n = self.tri.tn[3 * t + k] // 3
+                if self.tri.tmark[n] == mark or self.tri.is_ghost(n):
+                    continue
+                a = self.tri.tv[3 * t + nxt(k)]
+                b = self.tri.tv[3 * t + prv(k)]
+                if seg_dist2(px, py, self.tri.xy[2 * a], self.tri.xy[2 * a + 1],
+                             self.tri.xy[2 * b], self.tri.xy[2 * b + 1]) < r2:
+                    self.tri.tmark[n] = mark
+                    if self.tri.reserve_int(&self.tri.stack, &self.tri.stack_cap, n_stack + 1) != 0:
+                        return True
+                    self.tri.stack[n_stack] = n
+                    n_stack += 1
+        return False
+
+    cdef bint spacing_ok(self, double px, double py, double r, int hint, int* where) noexcept nogil:
+        """Spacing test of P against the old nodes (the row's new ones are not inserted yet)."""
+        cdef int t = self.tri.locate(px, py, hint), a
+        cdef double cx, cy, R2, d
+        where[0] = t
+        if self.tri.dup_vertex >= 0 or self.tri.is_ghost(t) or (self.tri.tf[t] & (T_OUTSIDE | T_PROTECTED)):
+            return False
+        # The disc inside the (empty) circumcircle of the containing triangle: no search needed.
+        self.tri.circumcentre(t, &cx, &cy)
+        a = self.tri.tv[3 * t]
+        R2 = (self.tri.xy[2 * a] - cx) ** 2 + (self.tri.xy[2 * a + 1] - cy) ** 2
+        d = sqrt((px - cx) ** 2 + (py - cy) ** 2) + r
+        if d * d <= R2:
+            return True
+        return not self.near_old_node(px, py, r, t)
+
+    cdef inline long long cell_key_int(self, int level, long long ix, long long iy) noexcept nogil:
+        return (((<long long>(level + 64)) << 56) ^ ((ix & 0xFFFFFFF) << 28) ^ (iy & 0xFFFFFFF))
+
+    cdef int hash_slot(self, long long key) noexcept nogil:
+        cdef unsigned long long h = <unsigned long long>key * 0x9E3779B97F4A7C15ULL
+        cdef int mask = self.hcap - 1
+        cdef int s = <int>((h >> 32) & mask)
+        while self.hkey[s] != -1 and self.hkey[s] != key:
+            s = (s + 1) & mask
+        return s
+
+    cdef int grid_reserve(self, int n) noexcept nogil:
+        cdef int cap = 64
+        cdef void* p
+        while cap < 2 * n:
+            cap *= 2
+        if cap > self.hcap:
+            free(self.hkey)
+            free(self.hhead)
+            self.hkey = <long long*>malloc(cap * sizeof(long long))
+            self.hhead = <int*>malloc(cap * sizeof(int))
+            if self.hkey == NULL or self.hhead == NULL:
+                return -1
+            self.hcap = cap
+        return 0
+
+    cdef int find_conflict(self, double px, double py, double r) noexcept nogil:
+        """Index of a row node Q with |PQ| < min(r_P, r_Q), or -1.
+
+        Q sits in the grid level whose cell size 2**level is the first power of two >= r_Q, so
+        the search reach min(r_P, 2**level) spans at most three cells per axis and level.
+        """
+        cdef int level, s, q
+        cdef double size, reach, lim, dx, dy
+        cdef long long ix, iy, jx, jy, iy0, key
+        for level in range(-64, 64):
+            if level < 0:
+                if not ((self.levels_lo >> (<unsigned long long>(-level - 1))) & 1):
+                    continue
+            elif not ((self.levels_hi >> (<unsigned long long>level)) & 1):
+                continue
+            size = ldexp(1.0, level)
+            reach = r if r < size else size
+            ix = <long long>floor((px - reach) / size)
+            jx = <long long>floor((px + reach) / size)
+            iy0 = <long long>floor((py - reach) / size)
+            jy = <long long>floor((py + reach) / size)
+            while ix <= jx:
+                iy = iy0
+                while iy <= jy:
+                    key = self.cell_key_int(level, ix, iy)
+                    s = self.hash_slot(key)
+                    if self.hkey[s] == key:
+                        q = self.hhead[s]
+                        while q >= 0:
+                            if self.nstate[q] != 1:
+                                dx = self.nx_[q] - px
+                                dy = self.ny_[q] - py
+                                lim = r if r < self.nr_[q] else self.nr_[q]
+                                if dx * dx + dy * dy < lim * lim:
+                                    return q
+                            q = self.hnext[q]
+                    iy += 1
+                ix += 1
+        return -1
+
+    cdef void grid_add(self, int q) noexcept nogil:
+        cdef int exp2, level, s
+        cdef double size
+        cdef long long key
+        frexp(self.nr_[q], &exp2)
+        level = exp2          # 2**level >= r
+        if level < -64:
+            level = -64
+        if level > 63:
+            level = 63
+        size = ldexp(1.0, level)
+        key = self.cell_key_int(level, <long long>floor(self.nx_[q] / size),
+                                <long long>floor(self.ny_[q] / size))
+        s = self.hash_slot(key)
+        if self.hkey[s] != key:
+            self.hkey[s] = key
+            self.hhead[s] = -1
+        self.hnext[q] = self.hhead[s]
+        self.hhead[s] = q
+        if level < 0:
+            self.levels_lo |= (1ULL << (<unsigned long long>(-level - 1)))
+        else:
+            self.levels_hi |= (1ULL << (<unsigned long long>level))
+
+    cdef int reserve_new(self, int n) noexcept nogil:
+        cdef int cap
+        if n <= self.new_cap:
+            return 0
+        cap = 1024
+        while cap < n:
+            cap *= 2
+        self.nx_ = <double*>realloc(self.nx_, cap * sizeof(double))
+        self.ny_ = <double*>realloc(self.ny_, cap * sizeof(double))
+        self.nr_ = <double*>realloc(self.nr_, cap * sizeof(double))
+        self.nhint = <int*>realloc(self.nhint, cap * sizeof(int))
+        self.nstate = <unsigned char*>realloc(self.nstate, cap)
+        self.hnext = <int*>realloc(self.hnext, cap * sizeof(int))
+        if (self.nx_ == NULL or self.ny_ == NULL or self.nr_ == NULL or self.nhint == NULL
+                or self.nstate == NULL or self.hnext == NULL):
+            return -1
+        self.new_cap = cap
+        return 0
+
+    cdef void add_candidate(self, double px, double py, int hint) noexcept nogil:
+        cdef double r = self.a * self.spacing.at(px, py)
+        cdef int where, q
+        if not self.spacing_ok(px, py, r, hint, &where):
+            self.discarded += 1
+            return
+        q = self.find_conflict(px, py, r)
+        if q >= 0:
+            # Two new nodes of the same row too close: merge them at their midpoint; the merged
+            # node is re-checked against the old nodes before insertion.
+            self.nx_[q] = 0.5 * (self.nx_[q] + px)
+            self.ny_[q] = 0.5 * (self.ny_[q] + py)
+            self.nstate[q] = 2
+            self.merged += 1
+            return
+        if self.reserve_new(self.n_new + 1) != 0:
+            self.failed += 1
+            return
+        q = self.n_new
+        self.n_new += 1
+        self.nx_[q] = px
+        self.ny_[q] = py
+        self.nr_[q] = r
+        self.nhint[q] = where
+        self.nstate[q] = 0
+        self.grid_add(q)
+
+    cdef int fan_candidates(self) noexcept nogil:
+        """The next row's candidates: triangles around the nodes this row inserted."""
+        cdef int k, v, t0, t, j, guard
+        self.n_cand = 0
+        self.tri.epoch += 2
+        for k in range(self.n_inserted):
+            v = self.inserted[k]
+            t0 = self.tri.vtri[v]
+            t = t0
+            guard = 0
+            while True:
+                if self.tri.tmark[t] != self.tri.epoch:
+                    self.tri.tmark[t] = self.tri.epoch
+                    if self.push_candidate(t) != 0:
+                        return -1
+                j = 0 if self.tri.tv[3 * t] == v else (1 if self.tri.tv[3 * t + 1] == v else 2)
+                t = self.tri.tn[3 * t + nxt(j)] // 3
+                guard += 1
+                if t == t0 or guard > 1000:
+                    break
+        return 0
+
+    def row(self):
+        """Run one frontal row; returns the number of nodes inserted."""
+        cdef int k, v, where, status = 0
+        cdef Triangulation tri = self.tri
+        cdef void* p
+        with nogil:
+            self.stamp += 1
+            if self.reserve_stamps() != 0 or self.grid_reserve(self.n_cand * 6 + 16) != 0:
+                status = -1
+            else:
+                for k in range(self.hcap):
+                    self.hkey[k] = -1
+                self.levels_lo = 0
+                self.levels_hi = 0
+                self.n_new = 0
+                for k in range(self.n_cand):
+                    self.consider(self.cand[k])
+                if self.n_new + 16 > self.ins_cap:
+                    p = realloc(self.inserted, (self.n_new + 16) * sizeof(int))
+                    if p == NULL:
+                        status = -1
+                    else:
+                        self.inserted = <int*>p
+                        self.ins_cap = self.n_new + 16
+                self.n_inserted = 0
+                if status == 0:
+                    for k in range(self.n_new):
+                        if self.nstate[k] == 1:
+                            continue
+                        if self.nstate[k] == 2 and not self.spacing_ok(
+                                self.nx_[k], self.ny_[k], self.nr_[k], self.nhint[k], &where):
+                            self.discarded += 1
+                            continue
+                        v = tri.insert(self.nx_[k], self.ny_[k], self.nhint[k])
+                        if v >= 0:
+                            self.inserted[self.n_inserted] = v
+                            self.n_inserted += 1
+                        elif v == INSERT_NO_MEMORY:
+                            status = -1
+                            break
+                        else:
+                            self.failed += 1
+                if status == 0 and self.fan_candidates() != 0:
+                    status = -1
+        if status != 0:
+            raise MemoryError("frontal rows ran out of memory")
+        self.rows += 1
+        self.nodes += self.n_inserted
+        return self.n_inserted
