@@ -1,0 +1,105 @@
+"""The ``frod`` command: ``frod mesh``, and ``frod serve`` / ``frod worker`` for the service."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+__all__ = ["main"]
+
+
+class _ProgressBar:
+    """One status line on stderr (rows, nodes, elapsed), only when stderr is a terminal."""
+
+    def __init__(self, stream) -> None:
+        self.stream = stream
+        self.enabled = stream.isatty()
+        self.started = time.perf_counter()
+        self.last = 0.0
+
+    def __call__(self, progress) -> None:
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if now - self.last < 0.1 and progress.stage != "done":
+            return
+        self.last = now
+        self.stream.write(f"\r{progress.stage:<10} rows {progress.rows:>5}  nodes "
+                          f"{progress.nodes:>9}  {now - self.started:7.1f} s")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _mesh_command(args: argparse.Namespace) -> int:
+    import mesher_core as mc
+
+    try:
+        fmt = args.format or mc.format_for_path(args.output)
+    except ValueError as exc:
+        print(f"frod: {exc}", file=sys.stderr)
+        return 2
+    bar = _ProgressBar(sys.stderr)
+    try:
+        geometry = mc.load_geometry(args.geometry)
+        mesh = mc.generate(geometry, engine=args.engine, progress=bar)
+    except FileNotFoundError:
+        bar.close()
+        print(f"frod: {args.geometry}: no such file", file=sys.stderr)
+        return 2
+    except mc.MesherError as exc:
+        bar.close()
+        print(f"frod: {args.geometry}: {exc}", file=sys.stderr)
+        return 2
+    bar.close()
+    mc.write_mesh(mesh, args.output, fmt)
+    if args.report:
+        report = mc.quality(mesh, geometry.tolerance)
+        with open(args.report, "w", encoding="utf-8") as handle:
+            json.dump(report, handle, indent=1)
+    if args.preview:
+        from .io import write_preview_svg  # optional: present once the preview writer lands
+        write_preview_svg(mesh, args.preview)
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="frod", description="FroD 2-D mesh generator")
+    sub = parser.add_subparsers(dest="command", required=True)
+    mesh = sub.add_parser("mesh", help="mesh a frod.geometry/1 document")
+    mesh.add_argument("geometry", help="the geometry document (JSON)")
+    mesh.add_argument("-o", "--output", required=True, help="output file")
+    mesh.add_argument("--format", choices=["msh41", "msh22", "vtu", "vtk", "json"],
+                      help="output format (default: from the output's extension)")
+    mesh.add_argument("--engine", choices=["frod", "triangle"], default="frod")
+    mesh.add_argument("--report", help="write the quality report (JSON) here")
+    mesh.add_argument("--preview", help=argparse.SUPPRESS)
+    sub.add_parser("serve", help="run the HTTP service", add_help=False)
+    sub.add_parser("worker", help="run a distributed-queue worker", add_help=False)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in ("serve", "worker"):
+        # The service lives in its own package; the mesher core does not import it otherwise.
+        from service import cli as service_cli
+
+        run = service_cli.run_serve if argv[0] == "serve" else service_cli.run_worker
+        return run(argv[1:])
+    parser = _parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    return _mesh_command(args)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
