@@ -109,6 +109,10 @@ cdef class FrontalRows:
     cdef int* inserted
     cdef int n_inserted
     cdef int ins_cap
+    # bad triangles whose node was merged away this row: the next row tries them again
+    cdef int* retry
+    cdef int n_retry
+    cdef int retry_cap
     cdef public long rows, nodes, discarded, merged, splits, failed
 
     def __cinit__(self, Triangulation tri, SpacingField spacing, double tolerance, frontal_curves):
@@ -128,6 +132,8 @@ cdef class FrontalRows:
         self.hhead = NULL
         self.hnext = NULL
         self.inserted = NULL
+        self.retry = NULL
+        self.n_retry = self.retry_cap = 0
         self.n_cand = self.cand_cap = self.estamp_cap = self.n_new = self.new_cap = 0
         self.hcap = self.n_inserted = self.ins_cap = 0
         self.stamp = 0
@@ -143,6 +149,7 @@ cdef class FrontalRows:
         free(self.frontal_curve); free(self.cand); free(self.estamp)
         free(self.nx_); free(self.ny_); free(self.nr_); free(self.nhint); free(self.nstate)
         free(self.hkey); free(self.hhead); free(self.hnext); free(self.inserted)
+        free(self.retry)
 
     cdef int push_candidate(self, int t) noexcept nogil:
         cdef void* p
@@ -248,7 +255,7 @@ cdef class FrontalRows:
         hm = self.spacing.at(mx, my)
         if self.tri.tc[3 * t + i] == 0 and l > C_SPLIT * hm:
             self.splits += 1
-            self.add_candidate(mx, my, t)
+            self.add_candidate(mx, my, t, A, B)
             return
         # Altitude of an equilateral triangle of side h, corrected for the spacing gradient
         # along the normal (the paper's l = h_M / (2/sqrt(3) - n.grad h / 2)).
@@ -266,10 +273,12 @@ cdef class FrontalRows:
         alt = sqrt(rho * rho - 0.25 * l * l)
         px = mx + alt * nx
         py = my + alt * ny
-        self.add_candidate(px, py, t)
+        self.add_candidate(px, py, t, A, B)
 
-    cdef bint near_old_node(self, double px, double py, double r, int start) noexcept nogil:
-        """Is any mesh node within r of P? Searches the triangles that meet the disc."""
+    cdef bint near_old_node(self, double px, double py, double r, int start, int skip_a,
+                            int skip_b) noexcept nogil:
+        """Is any mesh node other than skip_a, skip_b within r of P? Searches the triangles
+        that meet the disc."""
         cdef int n_stack = 1, count = 0, t, k, v, n, a, b
         cdef double r2 = r * r, dx, dy
         cdef unsigned int mark
@@ -287,7 +296,7 @@ cdef class FrontalRows:
                 return True
             for k in range(3):
                 v = self.tri.tv[3 * t + k]
-                if v == INF:
+                if v == INF or v == skip_a or v == skip_b:
                     continue
                 dx = self.tri.xy[2 * v] - px
                 dy = self.tri.xy[2 * v + 1] - py
@@ -308,8 +317,10 @@ cdef class FrontalRows:
                     n_stack += 1
         return False
 
-    cdef bint spacing_ok(self, double px, double py, double r, int hint, int* where) noexcept nogil:
-        """Spacing test of P against the old nodes (the row's new ones are not inserted yet)."""
+    cdef bint spacing_ok(self, double px, double py, double r, int hint, int skip_a, int skip_b,
+                         int* where) noexcept nogil:
+        """Spacing test of P against the old nodes other than the ends of its frontal edge
+        (the paper's "remaining nodes"; at a = 1 the ends are at exactly a h)."""
         cdef int t = self.tri.locate(px, py, hint), a
         cdef double cx, cy, R2, d
         where[0] = t
@@ -322,7 +333,7 @@ cdef class FrontalRows:
         d = sqrt((px - cx) ** 2 + (py - cy) ** 2) + r
         if d * d <= R2:
             return True
-        return not self.near_old_node(px, py, r, t)
+        return not self.near_old_node(px, py, r, t, skip_a, skip_b)
 
     cdef inline long long cell_key_int(self, int level, long long ix, long long iy) noexcept nogil:
         return (((<long long>(level + 64)) << 56) ^ ((ix & 0xFFFFFFF) << 28) ^ (iy & 0xFFFFFFF))
@@ -433,10 +444,10 @@ cdef class FrontalRows:
         self.new_cap = cap
         return 0
 
-    cdef void add_candidate(self, double px, double py, int hint) noexcept nogil:
+    cdef void add_candidate(self, double px, double py, int hint, int A, int B) noexcept nogil:
         cdef double r = self.a * self.spacing.at(px, py)
         cdef int where, q
-        if not self.spacing_ok(px, py, r, hint, &where):
+        if not self.spacing_ok(px, py, r, hint, A, B, &where):
             self.discarded += 1
             return
         q = self.find_conflict(px, py, r)
@@ -447,6 +458,7 @@ cdef class FrontalRows:
             self.ny_[q] = 0.5 * (self.ny_[q] + py)
             self.nstate[q] = 2
             self.merged += 1
+            self.push_retry(hint)
             return
         if self.reserve_new(self.n_new + 1) != 0:
             self.failed += 1
@@ -459,6 +471,19 @@ cdef class FrontalRows:
         self.nhint[q] = where
         self.nstate[q] = 0
         self.grid_add(q)
+
+    cdef void push_retry(self, int t) noexcept nogil:
+        cdef void* p
+        cdef int cap
+        if self.n_retry >= self.retry_cap:
+            cap = 256 if self.retry_cap == 0 else 2 * self.retry_cap
+            p = realloc(self.retry, cap * sizeof(int))
+            if p == NULL:
+                return
+            self.retry = <int*>p
+            self.retry_cap = cap
+        self.retry[self.n_retry] = t
+        self.n_retry += 1
 
     cdef int fan_candidates(self) noexcept nogil:
         """The next row's candidates: triangles around the nodes this row inserted."""
@@ -480,6 +505,13 @@ cdef class FrontalRows:
                 guard += 1
                 if t == t0 or guard > 1000:
                     break
+        for k in range(self.n_retry):
+            t = self.retry[k]
+            if t < self.tri.nt and self.tri.tmark[t] != self.tri.epoch:
+                self.tri.tmark[t] = self.tri.epoch
+                if self.push_candidate(t) != 0:
+                    return -1
+        self.n_retry = 0
         return 0
 
     def row(self):
@@ -512,8 +544,10 @@ cdef class FrontalRows:
                         if self.nstate[k] == 1:
                             continue
                         if self.nstate[k] == 2 and not self.spacing_ok(
-                                self.nx_[k], self.ny_[k], self.nr_[k], self.nhint[k], &where):
+                                self.nx_[k], self.ny_[k], self.nr_[k], self.nhint[k], -1, -1,
+                                &where):
                             self.discarded += 1
+                            self.push_retry(self.nhint[k])
                             continue
                         v = tri.insert(self.nx_[k], self.ny_[k], self.nhint[k])
                         if v >= 0:
