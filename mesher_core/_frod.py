@@ -54,11 +54,12 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
         boundary_edges={curve.name: graph.segments[graph.segment_curve == k]
                         for k, curve in enumerate(geometry.curves)},
         curve_kinds={c.name: c.kind for c in geometry.curves},
-        cell_data={"layer": np.full(len(triangles), -1, dtype=np.int64),
-                   "protected": np.zeros(len(triangles), dtype=np.int8)},
+        cell_data={"protected": np.zeros(len(triangles), dtype=np.int8)},
         info={"engine": "frod", "tolerance": geometry.tolerance, "rows": rows.rows,
               "nodes_inserted": rows.nodes, "discarded": rows.discarded, "merged": rows.merged,
               "splits": rows.splits, "insert_failures": rows.failed,
               "repair_nodes": background.repair_nodes,
-              "unrepaired_liaisons": background.unrepaired},
+              "unrepaired_liaisons": background.unrepaired,
+              "warnings": ([] if geometry.layers is None else
+                           ["stretched layers are not implemented yet: this mesh is isotropic"])},
     )

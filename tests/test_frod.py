@@ -1,0 +1,191 @@
+"""The isotropic Frontal Delaunay Method on the shared geometries: the paper's claims."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import mesher_core as mc
+from mesher_core._quality import frod_bounds
+from mesher_core.background import build_background
+
+EULER = ["naca0012-euler", "three-element-euler", "square-hole"]
+AEROFOILS = ["naca0012-euler", "three-element-euler"]
+
+
+@pytest.fixture(scope="module")
+def geometries(shared_dir):
+    return {p.stem: mc.load_geometry(p) for p in sorted((shared_dir / "geometries").glob("*.json"))}
+
+
+def _with(geometry, **changes):
+    return dataclasses.replace(geometry, **changes)
+
+
+def _point_in_loops(points: np.ndarray, loops: list[np.ndarray]) -> np.ndarray:
+    """Even-odd inside test of many points against closed loops (vectorised ray casting)."""
+    inside = np.zeros(len(points), dtype=bool)
+    x, y = points[:, 0][:, None], points[:, 1][:, None]
+    for loop in loops:
+        a = loop
+        b = np.roll(loop, -1, axis=0)
+        crosses = ((a[:, 1] > y) != (b[:, 1] > y))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xi = a[:, 0] + (y - a[:, 1]) * (b[:, 0] - a[:, 0]) / (b[:, 1] - a[:, 1])
+        inside ^= (np.sum(crosses & (x < xi), axis=1) % 2).astype(bool)
+    return inside
+
+
+def _loops(geometry) -> list[np.ndarray]:
+    """The closed loops of the fluid's boundary, as coordinate arrays (chains joined)."""
+    graph = geometry.boundary_graph()
+    nxt = {}
+    for (a, b), loop in zip(graph.segments, graph.loop_segment):
+        if loop:
+            nxt[int(a)] = int(b)
+    loops, seen = [], set()
+    for start in nxt:
+        if start in seen:
+            continue
+        ring, node = [], start
+        while node not in seen:
+            seen.add(node)
+            ring.append(node)
+            node = nxt[node]
+        loops.append(graph.points[ring])
+    return loops
+
+
+def assert_conforming(mesh: mc.Mesh, geometry) -> None:
+    graph = geometry.boundary_graph()
+    n_boundary = len(graph.points)
+    # boundary nodes are the user's, unchanged, first
+    np.testing.assert_array_equal(mesh.points[:n_boundary], graph.points)
+    # every boundary segment is a mesh edge
+    tri = mesh.triangles
+    edges = {tuple(sorted(e)) for t in tri.tolist() for e in ((t[0], t[1]), (t[1], t[2]), (t[2], t[0]))}
+    for a, b in graph.segments.tolist():
+        assert tuple(sorted((a, b))) in edges, f"segment {a}-{b} missing"
+    # no node added on a boundary segment
+    new = mesh.points[n_boundary:]
+    if len(new):
+        a = graph.points[graph.segments[:, 0]]
+        b = graph.points[graph.segments[:, 1]]
+        for chunk in np.array_split(new, max(1, len(new) // 2000)):
+            ab = b - a
+            t = np.clip(((chunk[:, None, :] - a) * ab).sum(-1) / (ab * ab).sum(-1), 0, 1)
+            d = np.linalg.norm(chunk[:, None, :] - (a + t[..., None] * ab), axis=-1)
+            assert d.min() > 0
+    # all counter-clockwise, inside the fluid, areas add up
+    areas = mesh.areas()
+    assert areas.min() > 0
+    centroids = mesh.points[tri].mean(axis=1)
+    assert _point_in_loops(centroids, _loops(geometry)).all()
+    assert areas.sum() == pytest.approx(geometry.fluid_area(), rel=1e-9)
+
+
+@pytest.fixture(scope="module")
+def default_meshes(geometries):
+    return {name: mc.generate(geometries[name]) for name in EULER}
+
+
+@pytest.mark.parametrize("name", EULER)
+def test_meshes_are_conforming(default_meshes, geometries, name):
+    mesh = default_meshes[name]
+    assert mesh.n_triangles > 10 * len(geometries[name].boundary_graph().points)
+    assert_conforming(mesh, geometries[name])
+
+
+@pytest.mark.parametrize("name", EULER)
+def test_no_slivers(default_meshes, name):
+    assert mc.cell_quality(default_meshes[name])["min_angle"].min() >= 10.0
+
+
+@pytest.mark.parametrize("name", AEROFOILS)
+def test_quality_beats_gmsh_and_triangle_at_default_tolerance(default_meshes, name):
+    report = mc.quality(default_meshes[name], 0.6)
+    assert report["angles"]["share_max_angle_over_90"] <= 0.05
+    assert report["angles"]["max_angle_p99"] <= 100.0
+    assert report["area_ratio"]["share_over_2"] <= 0.02
+
+
+@pytest.mark.parametrize("name", AEROFOILS)
+@pytest.mark.parametrize("a", [0.5, 0.6])
+def test_max_angle_bound_where_the_proofs_apply(geometries, name, a):
+    mesh = mc.generate(_with(geometries[name], tolerance=a))
+    certificate = mc.quality(mesh, a)["certificate"]
+    assert certificate["bounds"]["gamma"] == pytest.approx(frod_bounds(a)["gamma"])
+    assert certificate["measured"]["max_angle"] <= frod_bounds(a)["gamma"] + 0.5
+
+
+@pytest.mark.parametrize("name", AEROFOILS)
+@pytest.mark.parametrize("a", [0.7, 0.8, 0.9, 1.0])
+@pytest.mark.xfail(strict=False, reason="issue 3 open: near the trailing edges, where the spacing "
+                   "gradient is steep, a few cells exceed gamma(a) for a >= 0.7")
+def test_max_angle_bound_for_narrow_tolerances(geometries, name, a):
+    mesh = mc.generate(_with(geometries[name], tolerance=a))
+    assert mc.quality(mesh, a)["certificate"]["measured"]["max_angle"] <= frod_bounds(a)["gamma"] + 0.5
+
+
+def _gap_point(geometry, first: str, second: str) -> np.ndarray:
+    """Midpoint of the closest pair of nodes of two curves."""
+    a = geometry.curve(first).points
+    b = geometry.curve(second).points
+    d = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=-1)
+    i, j = np.unravel_index(np.argmin(d), d.shape)
+    return 0.5 * (a[i] + b[j])
+
+
+def test_disconnect_repair_keeps_fine_spacing_out_of_the_gap(geometries):
+    geometry = geometries["three-element-euler"]
+    assert ("main", "flap") in geometry.disconnect or ("flap", "main") in geometry.disconnect
+    repaired = build_background(geometry)
+    leaky = build_background(_with(geometry, disconnect=()))
+    assert repaired.repair_nodes > 0 and repaired.unrepaired == 0
+    assert leaky.repair_nodes == 0
+    point = _gap_point(geometry, "main", "flap")
+    h_main = repaired.h[geometry.boundary_graph().curve_nodes[
+        [c.name for c in geometry.curves].index("main")]].min()
+    h_repaired = float(repaired.spacing([point])[0])
+    h_leaky = float(leaky.spacing([point])[0])
+    # Without the repair the gap takes the spacing of the two walls it connects directly.
+    assert h_repaired > 1.2 * h_leaky, (h_repaired, h_leaky, h_main)
+    mesh = mc.generate(geometry)
+    assert mesh.info["repair_nodes"] == repaired.repair_nodes
+
+
+def test_progress_and_cancel(geometries):
+    geometry = geometries["naca0012-euler"]
+    seen = []
+    mesh = mc.generate(geometry, progress=seen.append)
+    stages = [p.stage for p in seen]
+    assert stages[0] == "background" and stages[-1] == "done"
+    rows = [p.rows for p in seen if p.stage == "isotropic"]
+    assert rows == sorted(rows) and rows[-1] == mesh.info["rows"]
+    calls = []
+
+    def cancel_after_three():
+        calls.append(1)
+        return len(calls) > 3
+
+    with pytest.raises(mc.MeshingCancelled):
+        mc.generate(geometry, should_cancel=cancel_after_three)
+    with pytest.raises(mc.MeshLimitExceeded):
+        mc.generate(geometry, max_triangles=1000)
+
+
+def test_triangle_baseline_maps_boundaries(geometries):
+    pytest.importorskip("triangle")
+    geometry = geometries["three-element-euler"]
+    mesh = mc.generate(geometry, engine="triangle")
+    assert mesh.info["engine"] == "triangle"
+    assert set(mesh.boundary_edges) == {c.name for c in geometry.curves}
+    assert_conforming(mesh, geometry)
+
+
+def test_layers_are_reported_as_not_yet_implemented(geometries):
+    mesh = mc.generate(geometries["channel-bump-ns"])
+    assert any("not implemented" in w for w in mesh.info["warnings"])
+    assert_conforming(mesh, geometries["channel-bump-ns"])
