@@ -58,18 +58,17 @@ def incircle_rational(a: Point, b: Point, c: Point, d: Point) -> int:
                 + (cdx * cdx + cdy * cdy) * (adx * bdy - bdx * ady))
 
 
-def orient_naive(a: Point, b: Point, c: Point) -> int:
+def orient2d_naive(ax: float, ay: float, bx: float, by: float, cx: float, cy: float) -> float:
     """The textbook double-precision formula, as the kernel's fast path writes it."""
-    (ax, ay), (bx, by), (cx, cy) = a, b, c
-    return sign((ax - cx) * (by - cy) - (ay - cy) * (bx - cx))
+    return (ax - cx) * (by - cy) - (ay - cy) * (bx - cx)
 
 
-def incircle_naive(a: Point, b: Point, c: Point, d: Point) -> int:
-    (ax, ay), (bx, by), (cx, cy), (dx, dy) = a, b, c, d
+def incircle_naive(ax: float, ay: float, bx: float, by: float, cx: float, cy: float,
+                   dx: float, dy: float) -> float:
     adx, ady, bdx, bdy, cdx, cdy = ax - dx, ay - dy, bx - dx, by - dy, cx - dx, cy - dy
-    return sign((adx * adx + ady * ady) * (bdx * cdy - cdx * bdy)
-                + (bdx * bdx + bdy * bdy) * (cdx * ady - adx * cdy)
-                + (cdx * cdx + cdy * cdy) * (adx * bdy - bdx * ady))
+    return ((adx * adx + ady * ady) * (bdx * cdy - cdx * bdy)
+            + (bdx * bdx + bdy * bdy) * (cdx * ady - adx * cdy)
+            + (cdx * cdx + cdy * cdy) * (adx * bdy - bdx * ady))
 
 
 def sign_mismatches(predicate: Callable[..., float], reference: Callable[..., int],
@@ -93,7 +92,7 @@ def ulp_steps(value: float, steps: int) -> float:
 
 
 def perturbed_diagonal(n: int) -> list[tuple[Point, Point, Point]]:
-    """(12, 12), (24, 24) and a point within n ulps of (0.5, 0.5): all but nearly on y = x."""
+    """(12, 12), (24, 24) and a point within n ulps of (0.5, 0.5): on or next to y = x."""
     return [((12.0, 12.0), (24.0, 24.0), (0.5 + i * ULP_HALF, 0.5 + j * ULP_HALF))
             for i in range(n) for j in range(n)]
 
@@ -101,7 +100,8 @@ def perturbed_diagonal(n: int) -> list[tuple[Point, Point, Point]]:
 def differences_representable(points: Sequence[Point], smallest: float) -> bool:
     """True when every coordinate difference is zero or at least ``smallest`` in magnitude.
 
-    Below that the products of differences underflow and no floating-point method is exact.
+    Below that, products of differences underflow: the expansions lose their low parts and the
+    computed sign can be wrong (e.g. orient2d((0, 0), (0, 0.5), (5e-324, 0)) gives 0).
     """
     for (px, py), (qx, qy) in itertools.combinations(points, 2):
         for delta in (Fraction(px) - Fraction(qx), Fraction(py) - Fraction(qy)):
@@ -139,13 +139,11 @@ def test_orient2d_every_pivot_choice(orient: Callable[..., float]) -> None:
 def test_naive_orient2d_is_wrong_where_ours_is_right() -> None:
     a, b, c = (12.0, 12.0), (24.0, 24.0), (0.5 + 41 * ULP_HALF, 0.5 + 48 * ULP_HALF)
     assert orient_rational(a, b, c) == 1
-    assert orient_naive(a, b, c) == -1           # rounded doubles: the opposite orientation
+    assert sign(orient2d_naive(*a, *b, *c)) == -1    # rounded doubles: the opposite orientation
     assert sign(orient2d_py(*a, *b, *c)) == 1
     assert sign(orient2d_exact_py(*a, *b, *c)) == 1
     # And it is not a lone case: the naive formula errs on many points of the grid.
-    naive_wrong = sign_mismatches(lambda *xy: orient_naive(*zip(xy[::2], xy[1::2])),
-                                  orient_rational, perturbed_diagonal(64))
-    assert len(naive_wrong) > 100
+    assert len(sign_mismatches(orient2d_naive, orient_rational, perturbed_diagonal(64))) > 100
 
 
 @ORIENT_PREDICATES
@@ -190,7 +188,8 @@ def near_cocircular(n: int) -> list[tuple[Point, Point, Point, Point]]:
 
 
 # Integer points with x**2 + y**2 = 25: exactly co-circular.
-CIRCLE_25 = [(float(x), float(y)) for x in range(-5, 6) for y in range(-5, 6) if x * x + y * y == 25]
+CIRCLE_25 = [(float(x), float(y)) for x in range(-5, 6) for y in range(-5, 6)
+             if x * x + y * y == 25]
 
 
 @INCIRCLE_PREDICATES
@@ -228,9 +227,12 @@ def test_incircle_grid_quadruples(incircle: Callable[..., float], spacing: float
 def test_naive_incircle_is_wrong_where_ours_is_right() -> None:
     a, b, c, d = (0.0, 0.0), (0.0, 0.1), (0.1, 0.2), (0.30000000000000004, 0.1)
     assert incircle_rational(a, b, c, d) == 1
-    assert incircle_naive(a, b, c, d) == -1
+    assert sign(incircle_naive(*a, *b, *c, *d)) == -1
     assert sign(incircle_py(*a, *b, *c, *d)) == 1
     assert sign(incircle_exact_py(*a, *b, *c, *d)) == 1
+    grid = [(0.1 * i, 0.1 * j) for i in range(4) for j in range(4)]
+    cases = list(itertools.combinations(grid, 4))
+    assert len(sign_mismatches(incircle_naive, incircle_rational, cases)) > 10
 
 
 @INCIRCLE_PREDICATES

@@ -1,0 +1,54 @@
+"""Typing stub of the constrained Delaunay triangulation kernel (Python-visible API only).
+
+Vertex ids are indices into :meth:`Triangulation.points`; triangle ids are slot numbers, valid
+until the next insertion or removal. The C-level API for other Cython modules is ``_cdt_cy.pxd``.
+"""
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+class Triangulation:
+    """A constrained Delaunay triangulation of points in the plane."""
+
+    def __init__(self) -> None: ...
+    @property
+    def n_vertices(self) -> int:
+        """Vertex slots in use, including duplicates' and removed vertices' slots."""
+    def insert_points(self, points: ArrayLike, spatial_sort: bool = True) -> NDArray[np.int64]:
+        """Insert (N, 2) finite points; ``ids[i]`` is the vertex of point i (or of its first copy).
+
+        Raises ``TriangulationError`` when the first batch is all collinear (no triangle exists)
+        or a point cannot be inserted.
+        """
+    def insert_segments(self, segments: ArrayLike, curve_ids: ArrayLike) -> None:
+        """Recover (S, 2) segments of vertex ids, each carrying its non-negative curve id.
+
+        Raises ``TriangulationError`` with ``segment``, ``reason`` (``"crosses"``, ``"touches"``,
+        ``"blocked"``, ``"stuck"``) and ``other`` (crossed curve id or touched vertex).
+        """
+    def classify(self, loop_curves: Sequence[bool] | NDArray[np.bool_] | None = None) -> None:
+        """Flag triangles outside the fluid by even-odd nesting of the curves marked True."""
+    def insert_point(self, x: float, y: float) -> int:
+        """The new vertex id, or -1 duplicate, -2 outside, -3 on a constrained edge, -4 in a
+        protected triangle."""
+    def remove_point(self, v: int) -> bool:
+        """Remove an interior, unconstrained vertex with an unprotected fan; True if removed."""
+    def protect(self, triangles: ArrayLike) -> None:
+        """Mark triangles (ids from :meth:`triangle_ids`): no later operation may change them."""
+    def points(self) -> NDArray[np.float64]:
+        """(n_vertices, 2) copy of the vertex coordinates."""
+    def triangle_ids(self, include_outside: bool = False) -> NDArray[np.int64]:
+        """Slot ids of the live finite triangles, inside the fluid only unless asked."""
+    def triangles(self, include_outside: bool = False) -> NDArray[np.int64]:
+        """(M, 3) counter-clockwise vertex ids, in the order of :meth:`triangle_ids`."""
+    def constrained_edges(self) -> NDArray[np.int64]:
+        """(E, 3) rows (a, b, curve id) with a < b, one per constrained edge."""
+    def flags(self, triangle_ids: ArrayLike) -> NDArray[np.uint8]:
+        """Flag bits per triangle id: 2 protected, 4 outside."""
+    def check(self) -> bool:
+        """True, or raise ``TriangulationError`` on structural corruption."""
+
+def hilbert_order(points: ArrayLike, bits: int = 16) -> NDArray[np.int64]:
+    """Permutation sorting (N, 2) points along a Hilbert curve over their bounding box."""

@@ -1,0 +1,907 @@
+"""Properties of the constrained Delaunay kernel, checked with exact arithmetic.
+
+Every geometric verdict of these tests (orientation, in-circle, areas, point in polygon) is
+computed exactly: all coordinates of one triangulation are doubles, hence dyadic rationals, so
+multiplying them by their largest denominator turns them into Python integers without rounding
+(:class:`ExactPoints`). Integer arithmetic on those is exact rational arithmetic with the
+common denominator factored out; numpy object arrays only batch the Python-integer operations.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from fractions import Fraction
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from mesher_core import TriangulationError
+from mesher_core.kernel._cdt_cy import Triangulation, hilbert_order
+
+INSERTED_DUPLICATE = -1
+OUTSIDE = -2
+ON_CONSTRAINT = -3
+BLOCKED = -4
+PROTECTED_FLAG = 2
+OUTSIDE_FLAG = 4
+
+KERNEL_SETTINGS = settings(max_examples=200, deadline=None,
+                           suppress_health_check=[HealthCheck.too_slow])
+
+# Kernel bugs found by these tests. Each has its minimal input in a deterministic test (named in
+# the reason) whose docstring says what goes wrong. The markers are strict: once the kernel is
+# fixed, the tests pass, are reported as XPASS failures, and the marker must go.
+SEGMENT_WALK_BUG = ("kernel bug: insert_segment leaves triangles through the wrong edge, segments "
+                    "crossing 2+ edges get 'stuck' (test_segment_crossing_several_edges_...)")
+HULL_TOUCH_BUG = ("kernel bug: a segment through collinear hull vertices is 'stuck', not "
+                  "'touches' (test_segment_along_collinear_hull_vertices_touches)")
+HOLE_BOUNDARY_BUG = ("kernel bug: a point on a hole's boundary segment gives -2, not -3 "
+                     "(test_point_on_a_hole_boundary_is_on_constraint)")
+REMOVAL_BUG = ("kernel bug: remove_point leaves non-Delaunay edges "
+               "(test_removal_restores_delaunay)")
+
+
+# ============================================================================ exact geometry
+
+
+class ExactPoints:
+    """Coordinates of a point set as exact integers ``x * 2**k`` with one ``k`` for all."""
+
+    def __init__(self, points: np.ndarray) -> None:
+        exact = [Fraction(float(value)) for value in np.asarray(points, dtype=np.float64).ravel()]
+        self.denominator = max((value.denominator for value in exact), default=1)
+        ints = [int(value * self.denominator) for value in exact]
+        self.x = np.array(ints[0::2], dtype=object)
+        self.y = np.array(ints[1::2], dtype=object)
+
+    def orient(self, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+        """Twice the signed areas of the triangles (a, b, c), vectorised over index arrays."""
+        x, y = self.x, self.y
+        return (x[a] - x[c]) * (y[b] - y[c]) - (y[a] - y[c]) * (x[b] - x[c])
+
+    def incircle(self, a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """> 0 where d lies strictly inside the circle through counter-clockwise a, b, c."""
+        x, y = self.x, self.y
+        adx, ady = x[a] - x[d], y[a] - y[d]
+        bdx, bdy = x[b] - x[d], y[b] - y[d]
+        cdx, cdy = x[c] - x[d], y[c] - y[d]
+        return ((adx * adx + ady * ady) * (bdx * cdy - cdx * bdy)
+                + (bdx * bdx + bdy * bdy) * (cdx * ady - adx * cdy)
+                + (cdx * cdx + cdy * cdy) * (adx * bdy - bdx * ady))
+
+
+def twice_hull_area(xs: Sequence[int], ys: Sequence[int]) -> int:
+    """Twice the area of the convex hull of integer points (Andrew's monotone chain)."""
+    pts = sorted(set(zip(xs, ys)))
+
+    def cross(o: tuple[int, int], a: tuple[int, int], b: tuple[int, int]) -> int:
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    def chain(sequence: list[tuple[int, int]]) -> list[tuple[int, int]]:
+        out: list[tuple[int, int]] = []
+        for p in sequence:
+            while len(out) >= 2 and cross(out[-2], out[-1], p) <= 0:
+                out.pop()
+            out.append(p)
+        return out
+
+    hull = chain(pts)[:-1] + chain(pts[::-1])[:-1]
+    return twice_polygon_area(hull)
+
+
+def twice_polygon_area(vertices: Sequence[tuple[int, int]]) -> int:
+    """Twice the signed (shoelace) area of a polygon with integer vertices."""
+    n = len(vertices)
+    return sum(vertices[i][0] * vertices[(i + 1) % n][1] - vertices[(i + 1) % n][0] * vertices[i][1]
+               for i in range(n))
+
+
+# ============================================================================ mesh checks
+
+
+class Edges:
+    """Directed edges of a triangle array with their opposite vertex and their twin."""
+
+    def __init__(self, triangles: np.ndarray, n_vertices: int) -> None:
+        t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+        self.triangles = t
+        self.tail = t[:, [1, 2, 0]].ravel()
+        self.head = t[:, [2, 0, 1]].ravel()
+        self.opposite = t.ravel()
+        self.owner = np.repeat(np.arange(len(t)), 3)
+        self.n = max(n_vertices, 1)
+        keys = self.tail * self.n + self.head
+        order = np.argsort(keys)
+        sorted_keys = keys[order]
+        assert not np.any(sorted_keys[1:] == sorted_keys[:-1]), \
+            "a directed edge belongs to two triangles: the triangles overlap"
+        self.has_twin = np.zeros(len(keys), dtype=bool)
+        self.twin = np.full(len(keys), -1)
+        if len(keys):
+            twin_keys = self.head * self.n + self.tail
+            pos = np.minimum(np.searchsorted(sorted_keys, twin_keys), len(keys) - 1)
+            self.has_twin = sorted_keys[pos] == twin_keys
+            self.twin = np.where(self.has_twin, order[pos], -1)
+
+    def undirected_keys(self) -> np.ndarray:
+        lo, hi = np.minimum(self.tail, self.head), np.maximum(self.tail, self.head)
+        return np.unique(lo * self.n + hi)
+
+
+def edge_keys(pairs: np.ndarray, n_vertices: int) -> set[int]:
+    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    lo, hi = pairs.min(axis=1), pairs.max(axis=1)
+    return set((lo * max(n_vertices, 1) + hi).tolist())
+
+
+def assert_ccw(exact: ExactPoints, triangles: np.ndarray) -> None:
+    areas = exact.orient(triangles[:, 0], triangles[:, 1], triangles[:, 2])
+    assert (areas > 0).all(), f"{int((areas <= 0).sum())} triangles are not counter-clockwise"
+
+
+def assert_locally_delaunay(exact: ExactPoints, triangles: np.ndarray,
+                            constrained: np.ndarray | None = None) -> None:
+    """No vertex across an unconstrained interior edge lies strictly inside a circumcircle."""
+    edges = Edges(triangles, len(exact.x))
+    inner = edges.has_twin.copy()
+    if constrained is not None and len(constrained):
+        fixed = edge_keys(constrained[:, :2], edges.n)
+        lo = np.minimum(edges.tail, edges.head)
+        hi = np.maximum(edges.tail, edges.head)
+        inner &= ~np.isin(lo * edges.n + hi, list(fixed))
+    t = edges.triangles[edges.owner[inner]]
+    far = edges.opposite[edges.twin[inner]]
+    det = exact.incircle(t[:, 0], t[:, 1], t[:, 2], far)
+    bad = np.flatnonzero(det > 0)
+    assert bad.size == 0, (f"{bad.size} edges are not locally Delaunay, e.g. triangle "
+                           f"{t[bad[0]].tolist()} has vertex {int(far[bad[0]])} in its circle")
+
+
+def assert_valid_delaunay(tr: Triangulation, points: np.ndarray, ids: np.ndarray) -> None:
+    """The full set of checks for an unconstrained triangulation of ``points``."""
+    assert tr.check()
+    triangles = tr.triangles()
+    vertices = tr.points()
+    exact = ExactPoints(vertices)
+    assert_ccw(exact, triangles)
+    assert_locally_delaunay(exact, triangles)
+
+    # every input point is a vertex, duplicates share the vertex of an equal point
+    assert ids.shape == (len(points),)
+    np.testing.assert_array_equal(vertices[ids], points)
+    used = np.unique(triangles)
+    assert set(ids.tolist()) == set(used.tolist())
+    assert len(used) == len({(float(x), float(y)) for x, y in points})
+
+    # the triangles tile the convex hull: exact area, and a disc-like complex (V - E + F = 1)
+    twice_area = exact.orient(triangles[:, 0], triangles[:, 1], triangles[:, 2]).sum()
+    assert twice_area == twice_hull_area(exact.x[used].tolist(), exact.y[used].tolist())
+    edges = Edges(triangles, len(vertices))
+    assert len(used) - len(edges.undirected_keys()) + len(triangles) == 1
+
+
+def triangulate(points: np.ndarray, spatial_sort: bool = True) -> tuple[Triangulation, np.ndarray]:
+    tr = Triangulation()
+    return tr, tr.insert_points(points, spatial_sort=spatial_sort)
+
+
+def exactly_collinear(points: np.ndarray) -> bool:
+    """True when no three distinct points of the set span a triangle (fewer than 3 included)."""
+    exact = ExactPoints(points)
+    first_copy = {}
+    for i, key in enumerate(zip(exact.x.tolist(), exact.y.tolist())):
+        first_copy.setdefault(key, i)
+    distinct = np.array(sorted(first_copy.values()), dtype=np.int64)
+    if len(distinct) < 3:
+        return True
+    a, b, rest = distinct[0], distinct[1], distinct[2:]
+    return bool((exact.orient(np.full(len(rest), a), np.full(len(rest), b), rest) == 0).all())
+
+
+# ============================================================================ point sets
+
+
+def as_points(values: Sequence[tuple[float, float]] | np.ndarray) -> np.ndarray:
+    return np.asarray(values, dtype=np.float64).reshape(-1, 2)
+
+
+# Non-zero coordinates stay above 1e-30: with subnormal coordinate differences the products in
+# the predicates underflow and no floating-point predicate is exact (see test_predicates.py).
+unit = st.one_of(st.just(0.0), st.floats(min_value=1e-30, max_value=1.0))
+seeds = st.integers(min_value=0, max_value=2 ** 32 - 1)
+
+
+@st.composite
+def uniform_points(draw: st.DrawFn) -> np.ndarray:
+    return as_points(draw(st.lists(st.tuples(unit, unit), min_size=3, max_size=120)))
+
+
+@st.composite
+def clustered_points(draw: st.DrawFn) -> np.ndarray:
+    rng = np.random.default_rng(draw(seeds))
+    n_clusters = draw(st.integers(1, 5))
+    spread = draw(st.sampled_from([1e-2, 1e-5, 1e-9]))
+    centres = rng.random((n_clusters, 2))
+    sizes = rng.integers(3, 40, n_clusters)
+    return as_points(np.concatenate([c + spread * rng.standard_normal((k, 2))
+                                     for c, k in zip(centres, sizes)]))
+
+
+@st.composite
+def grid_points(draw: st.DrawFn) -> np.ndarray:
+    """Square grids (every unit square is four co-circular points), optionally thinned."""
+    nx, ny = draw(st.integers(2, 14)), draw(st.integers(2, 14))
+    spacing = draw(st.sampled_from([1.0, 0.1, 0.25, 3.0]))
+    origin = draw(st.sampled_from([0.0, -7.0, 100.0]))
+    i, j = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
+    pts = as_points(np.stack([origin + spacing * i.ravel(), origin + spacing * j.ravel()], 1))
+    rng = np.random.default_rng(draw(seeds))
+    keep = rng.random(len(pts)) < draw(st.sampled_from([1.0, 0.7]))
+    keep[0] = True
+    return rng.permutation(pts[keep])
+
+
+@st.composite
+def collinear_runs(draw: st.DrawFn) -> np.ndarray:
+    """A few exactly straight runs of integer points, plus a few strays."""
+    rng = np.random.default_rng(draw(seeds))
+    runs = []
+    for _ in range(draw(st.integers(1, 4))):
+        start = rng.integers(-20, 20, 2)
+        step = rng.integers(-3, 4, 2)
+        if not step.any():
+            step = np.array([1, 0])
+        runs.append(start + np.outer(np.arange(rng.integers(3, 30)), step))
+    runs.append(rng.integers(-20, 20, (draw(st.integers(0, 4)), 2)))
+    return as_points(rng.permutation(np.concatenate(runs)))
+
+
+@st.composite
+def with_duplicates(draw: st.DrawFn) -> np.ndarray:
+    base = draw(st.one_of(uniform_points(), grid_points()))
+    rng = np.random.default_rng(draw(seeds))
+    copies = base[rng.integers(0, len(base), rng.integers(1, 2 * len(base) + 1))]
+    return as_points(rng.permutation(np.concatenate([base, copies])))
+
+
+# Radii whose circle holds many integer points: 1105 = 5 * 13 * 17 has 108 of them.
+LATTICE_RADII = [5, 25, 65, 325, 1105]
+
+
+@st.composite
+def circle_points(draw: st.DrawFn) -> np.ndarray:
+    """Integer points on one circle (exactly co-circular), or a rounded circle, maybe a centre."""
+    if draw(st.booleans()):
+        r = draw(st.sampled_from(LATTICE_RADII))
+        xs = np.arange(-r, r + 1)
+        pts = [(x, y) for x in xs for y in (-math.isqrt(r * r - x * x), math.isqrt(r * r - x * x))
+               if x * x + y * y == r * r]
+        pts = as_points(sorted(set(pts)))
+    else:
+        n = draw(st.integers(3, 150))
+        angles = 2 * np.pi * np.arange(n) / n
+        pts = as_points(np.stack([np.cos(angles), np.sin(angles)], 1))
+    if draw(st.booleans()):
+        pts = np.concatenate([pts, [[0.0, 0.0]]])
+    rng = np.random.default_rng(draw(seeds))
+    return rng.permutation(pts)
+
+
+@st.composite
+def rescaled(draw: st.DrawFn) -> np.ndarray:
+    """Any point set at micro or mega scale and far from the origin (rounding everything)."""
+    base = draw(st.one_of(uniform_points(), grid_points(), circle_points(), collinear_runs()))
+    lo, hi = base.min(axis=0), base.max(axis=0)
+    base = (base - lo) / max(float((hi - lo).max()), 1.0)
+    scale = draw(st.sampled_from([1e-6, 1e6]))
+    offset = draw(st.sampled_from([0.0, 1.0, -3.7e3, 2.5e6]))
+    return base * scale + offset
+
+
+any_point_set = st.one_of(uniform_points(), clustered_points(), grid_points(), collinear_runs(),
+                          with_duplicates(), circle_points(), rescaled())
+
+
+# ============================================================================ Delaunay tests
+
+
+POINT_SETS = {
+    "uniform": uniform_points(),
+    "clustered": clustered_points(),
+    "grid": grid_points(),
+    "collinear-runs": collinear_runs(),
+    "duplicates": with_duplicates(),
+    "circle": circle_points(),
+    "rescaled": rescaled(),
+}
+
+
+@pytest.mark.parametrize("kind", POINT_SETS)
+@KERNEL_SETTINGS
+@given(data=st.data(), spatial_sort=st.booleans())
+def test_delaunay_of_point_sets(kind: str, data: st.DataObject, spatial_sort: bool) -> None:
+    points = data.draw(POINT_SETS[kind], label="points")
+    if exactly_collinear(points):
+        with pytest.raises(TriangulationError, match="collinear"):
+            triangulate(points, spatial_sort)
+        return
+    tr, ids = triangulate(points, spatial_sort)
+    assert_valid_delaunay(tr, points, ids)
+
+
+@settings(max_examples=100, deadline=None)
+@given(start=st.tuples(st.integers(-50, 50), st.integers(-50, 50)),
+       step=st.tuples(st.integers(-5, 5), st.integers(-5, 5)).filter(lambda s: s != (0, 0)),
+       n=st.integers(1, 60), scale=st.sampled_from([1.0, 0.1, 1e-6, 1e6]),
+       repeat=st.booleans())
+def test_all_collinear_input_is_refused(start: tuple[int, int], step: tuple[int, int], n: int,
+                                        scale: float, repeat: bool) -> None:
+    k = np.arange(n)
+    pts = as_points(np.stack([start[0] + k * step[0], start[1] + k * step[1]], 1) * scale)
+    if repeat:
+        pts = np.concatenate([pts, pts[::-1]])
+    # scaling by 0.1 rounds: only ask for the error when the rounded points stay collinear
+    assume(exactly_collinear(pts))
+    with pytest.raises(TriangulationError, match="collinear"):
+        Triangulation().insert_points(pts)
+
+
+def test_single_point_and_identical_points_are_refused() -> None:
+    for pts in ([[1.0, 2.0]], [[1.0, 2.0]] * 5):
+        with pytest.raises(TriangulationError, match="collinear"):
+            Triangulation().insert_points(pts)
+
+
+def test_empty_input_is_a_no_op() -> None:
+    tr = Triangulation()
+    assert tr.insert_points(np.zeros((0, 2))).shape == (0,)
+    assert tr.triangles().shape == (0, 3)
+    assert tr.n_vertices == 0
+
+
+def test_non_finite_points_are_refused() -> None:
+    with pytest.raises(TriangulationError, match="finite"):
+        Triangulation().insert_points([[0.0, 0.0], [1.0, 0.0], [0.0, math.nan]])
+
+
+@KERNEL_SETTINGS
+@given(first=uniform_points(), second=st.one_of(uniform_points(), grid_points()))
+def test_two_batches_give_the_delaunay_triangulation_of_the_union(first: np.ndarray,
+                                                                  second: np.ndarray) -> None:
+    assume(not exactly_collinear(first))
+    tr = Triangulation()
+    ids = np.concatenate([tr.insert_points(first), tr.insert_points(second)])
+    assert_valid_delaunay(tr, np.concatenate([first, second]), ids)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=seeds)
+def test_frontal_order_insertion(seed: int) -> None:
+    # The mesher inserts nodes row by row, by increasing distance from the body.
+    rng = np.random.default_rng(seed)
+    pts = rng.random((400, 2)) - 0.5
+    pts = pts[np.argsort(np.hypot(pts[:, 0], pts[:, 1]))]
+    tr, ids = triangulate(pts, spatial_sort=False)
+    assert_valid_delaunay(tr, pts, ids)
+
+
+@settings(max_examples=50, deadline=None)
+@given(points=any_point_set)
+def test_hilbert_order_is_a_permutation(points: np.ndarray) -> None:
+    order = hilbert_order(points)
+    assert order.dtype == np.int64
+    np.testing.assert_array_equal(np.sort(order), np.arange(len(points)))
+
+
+# ============================================================================ polygons with holes
+
+
+def quantise(values: np.ndarray) -> np.ndarray:
+    # Multiples of 2**-24: midpoints of segments are then exact doubles lying on the segment.
+    return np.round(values * 2.0 ** 24) / 2.0 ** 24
+
+
+def inradius(centre: np.ndarray, ring: np.ndarray) -> float:
+    """Distance from ``centre`` to the nearest point of the closed polygon ``ring``."""
+    p, q = ring, np.roll(ring, -1, axis=0)
+    d = q - p
+    t = np.clip(np.einsum("ij,ij->i", centre - p, d) / np.einsum("ij,ij->i", d, d), 0.0, 1.0)
+    return float(np.hypot(*(p + t[:, None] * d - centre).T).min())
+
+
+@st.composite
+def star_ring(draw: st.DrawFn, centre: np.ndarray, r_min: float, r_max: float) -> np.ndarray:
+    """A counter-clockwise polygon star-shaped from ``centre``: increasing angles, gaps < pi."""
+    n = draw(st.integers(6, 20))
+    jitter = np.array(draw(st.lists(st.floats(0.0, 0.8), min_size=n, max_size=n)))
+    radii = np.array(draw(st.lists(st.floats(r_min, r_max), min_size=n, max_size=n)))
+    angles = 2 * np.pi * (np.arange(n) + jitter) / n + draw(st.floats(0.0, 2 * np.pi))
+    return quantise(centre + radii[:, None] * np.stack([np.cos(angles), np.sin(angles)], 1))
+
+
+class Domain:
+    """Closed loops (outer boundary, holes, islands) and free points, ready for the kernel.
+
+    Loop k is curve k; its segments join consecutive points. The outer boundary and islands run
+    counter-clockwise and holes clockwise, so the signed loop areas sum to the fluid area.
+    """
+
+    def __init__(self, loops: list[np.ndarray], free_points: np.ndarray | None = None) -> None:
+        self.loops = loops
+        self.boundary = np.concatenate(loops)
+        self.points = self.boundary if free_points is None else np.concatenate(
+            [self.boundary, free_points])
+        first = np.cumsum([0] + [len(loop) for loop in loops])
+        self.segments = np.concatenate([
+            first[k] + np.stack([np.arange(len(loop)), (np.arange(len(loop)) + 1) % len(loop)], 1)
+            for k, loop in enumerate(loops)])
+        self.curve_ids = np.concatenate([np.full(len(loop), k) for k, loop in enumerate(loops)])
+
+    def build(self) -> tuple[Triangulation, np.ndarray]:
+        """The classified constrained Delaunay triangulation and the vertex ids of the points."""
+        tr = Triangulation()
+        ids = tr.insert_points(self.points)
+        tr.insert_segments(ids[self.segments], self.curve_ids)
+        tr.classify([True] * len(self.loops))
+        return tr, ids
+
+
+@st.composite
+def domains(draw: st.DrawFn, free_points: bool = True) -> Domain:
+    """A star-shaped outer boundary, 0-3 disjoint star-shaped holes, maybe an island in one.
+
+    Free points, scattered over and around the domain, make segment recovery non-trivial.
+    """
+    origin = np.array(draw(st.sampled_from([(0.0, 0.0), (3.0, -2.0), (1000.0, 250.0)])))
+    outer = draw(star_ring(origin, 0.5, 1.0))
+    safe = inradius(origin, outer)      # the disc of this radius around origin is fluid
+    loops = [outer]
+    phase = draw(st.floats(0.0, 2 * np.pi))
+    holes = []
+    for k in range(draw(st.integers(0, 3))):
+        # centres at 0.5 safe, 120 degrees apart: holes within 0.3 safe of them are disjoint
+        angle = phase + 2 * np.pi * k / 3
+        centre = quantise(origin + 0.5 * safe * np.array([np.cos(angle), np.sin(angle)]))
+        hole = draw(star_ring(centre, 0.15 * safe, 0.3 * safe))
+        holes.append((centre, hole))
+        loops.append(hole[::-1])
+    if holes and draw(st.booleans()):
+        centre, hole = holes[0]
+        inner = inradius(centre, hole)
+        loops.append(draw(star_ring(centre, 0.3 * inner, 0.6 * inner)))
+    if not free_points:
+        return Domain(loops)
+    rng = np.random.default_rng(draw(seeds))
+    scattered = origin + rng.uniform(-1.1, 1.1, (draw(st.integers(0, 80)), 2))
+    domain = Domain(loops, scattered)
+    # a free point exactly on a segment would make it 'touch'; random doubles essentially never do
+    assume(not locate_in_domain(domain, domain.points, None, scattered)[1].any())
+    return domain
+
+
+def even_odd(exact: ExactPoints, segments: np.ndarray, px: np.ndarray, py: np.ndarray,
+             scale: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Crossing parity of the integer points (px, py) and whether they lie on a segment.
+
+    ``segments`` are vertex id pairs into ``exact``, whose coordinates are multiplied by
+    ``scale`` first (3 lets centroids, sums of three vertices, be tested exactly).
+    """
+    parity = np.zeros(len(px), dtype=bool)
+    on_segment = np.zeros(len(px), dtype=bool)
+    for a, b in np.asarray(segments).tolist():
+        ax, ay = exact.x[a] * scale, exact.y[a] * scale
+        bx, by = exact.x[b] * scale, exact.y[b] * scale
+        cross = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
+        within = ((px - ax) * (px - bx) <= 0) & ((py - ay) * (py - by) <= 0)
+        on_segment |= (cross == 0) & within
+        # a ray to +x crosses the edge when the point is left of it, oriented upwards
+        straddles = (ay > py) != (by > py)
+        parity ^= straddles & np.where(by > ay, cross > 0, cross < 0)
+    return parity, on_segment
+
+
+def locate_in_domain(domain: Domain, vertices: np.ndarray, ids: np.ndarray | None,
+                     probes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(in the fluid, on a boundary segment) for each probe, exactly.
+
+    ``vertices[ids]`` are the domain's points: ``ids`` are the kernel's vertex ids, or None when
+    ``vertices`` is ``domain.points`` itself.
+    """
+    exact = ExactPoints(np.concatenate([vertices, probes]))
+    k = len(vertices)
+    segments = domain.segments if ids is None else ids[domain.segments]
+    return even_odd(exact, segments, exact.x[k:], exact.y[k:])
+
+
+def twice_fluid_area(domain: Domain, exact: ExactPoints, ids: np.ndarray) -> int:
+    total, start = 0, 0
+    for loop in domain.loops:
+        v = ids[start:start + len(loop)]
+        total += twice_polygon_area(list(zip(exact.x[v].tolist(), exact.y[v].tolist())))
+        start += len(loop)
+    return total
+
+
+def assert_constrained_delaunay_domain(tr: Triangulation, domain: Domain,
+                                       ids: np.ndarray) -> None:
+    """Structure, recovered segments, classification, orientation, area and the CDT property."""
+    assert tr.check()
+    vertices = tr.points()
+    exact = ExactPoints(vertices)
+    slots = tr.triangle_ids(include_outside=True)
+    everything = tr.triangles(include_outside=True)
+    outside = (tr.flags(slots) & OUTSIDE_FLAG) != 0
+    fluid = tr.triangles()
+    np.testing.assert_array_equal(fluid, everything[~outside])
+    np.testing.assert_array_equal(tr.triangle_ids(), slots[~outside])
+    assert len(fluid) > 0
+
+    # every boundary segment is a constrained edge with its curve id, and nothing else is
+    constrained = tr.constrained_edges()
+    want = {(min(a, b), max(a, b), c)
+            for (a, b), c in zip(ids[domain.segments].tolist(), domain.curve_ids.tolist())}
+    assert sorted(map(tuple, constrained.tolist())) == sorted(want)
+    mesh_edges = set(Edges(everything, len(vertices)).undirected_keys().tolist())
+    assert edge_keys(ids[domain.segments], len(vertices)) <= mesh_edges
+
+    assert_ccw(exact, everything)
+
+    # a triangle is flagged fluid exactly when its centroid is inside the loops (odd parity)
+    cx = exact.x[everything].sum(axis=1)
+    cy = exact.y[everything].sum(axis=1)
+    parity, _ = even_odd(exact, ids[domain.segments], cx, cy, scale=3)
+    wrong = np.flatnonzero(parity == outside)
+    assert wrong.size == 0, f"{wrong.size} triangles misclassified, e.g. {everything[wrong[0]]}"
+
+    twice_area = exact.orient(fluid[:, 0], fluid[:, 1], fluid[:, 2]).sum()
+    assert twice_area == twice_fluid_area(domain, exact, ids)
+
+    assert_locally_delaunay(exact, everything, constrained)
+
+
+@pytest.mark.xfail(strict=True, reason=SEGMENT_WALK_BUG)
+@KERNEL_SETTINGS
+@given(domain=domains())
+def test_polygon_with_holes_is_a_constrained_delaunay_triangulation(domain: Domain) -> None:
+    tr, ids = domain.build()
+    assert_constrained_delaunay_domain(tr, domain, ids)
+    np.testing.assert_array_equal(tr.points()[ids], domain.points)
+
+
+def square_with_hole() -> tuple[Triangulation, np.ndarray, Domain]:
+    domain = Domain([as_points([(0, 0), (4, 0), (4, 4), (0, 4)]),
+                     as_points([(1, 1), (1, 3), (3, 3), (3, 1)])])
+    return (*domain.build(), domain)
+
+
+def test_square_with_square_hole() -> None:
+    tr, ids, domain = square_with_hole()
+    assert_constrained_delaunay_domain(tr, domain, ids)
+    assert len(tr.triangles()) == 8
+    assert len(tr.triangles(include_outside=True)) == 10
+
+
+# ============================================================================ segment errors
+
+
+def test_crossing_segment_is_reported() -> None:
+    tr = Triangulation()
+    ids = tr.insert_points([(0, 0), (2, 0), (2, 2), (0, 2)])
+    tr.insert_segments([(ids[0], ids[2])], [7])
+    with pytest.raises(TriangulationError) as info:
+        tr.insert_segments([(ids[0], ids[1]), (ids[1], ids[3])], [3, 4])
+    assert info.value.reason == "crosses"
+    assert info.value.segment == 1
+    assert info.value.other == 7
+    assert "crosses" in str(info.value)
+
+
+def test_segment_through_a_vertex_is_reported() -> None:
+    tr = Triangulation()
+    ids = tr.insert_points([(0, 0), (1, 0), (2, 0), (1, 1)])
+    with pytest.raises(TriangulationError) as info:
+        tr.insert_segments([(ids[0], ids[2])], [0])
+    assert info.value.reason == "touches"
+    assert info.value.segment == 0
+    assert info.value.other == ids[1]
+
+
+@pytest.mark.xfail(strict=True, reason=SEGMENT_WALK_BUG)
+def test_segment_crossing_several_edges_is_recovered() -> None:
+    """Segment 0-1 along y = 0 crosses the zig-zag of Delaunay edges between the others.
+
+    Bug: after entering triangle t = (y, d, c) at index j, the walk must leave through edge
+    (y, d) = prv(j) when y is right of a->b (oy < 0) and through (c, y) = nxt(j) otherwise;
+    _cdt_cy.pyx has the two swapped, records wrong crossing pairs and ends SEGMENT_STUCK.
+    """
+    tr = Triangulation()
+    ids = tr.insert_points([(0, 0), (4, 0), (1, 1), (2, -1), (3, 1)])
+    tr.insert_segments([(ids[0], ids[1])], [2])
+    assert tr.constrained_edges().tolist() == [[0, 1, 2]]
+    assert tr.check()
+    assert_locally_delaunay(ExactPoints(tr.points()), tr.triangles(), tr.constrained_edges())
+
+
+@pytest.mark.xfail(strict=True, reason=HULL_TOUCH_BUG)
+def test_segment_along_collinear_hull_vertices_touches() -> None:
+    """Segment 0-2 runs along the hull through vertex 1.
+
+    Bug: the scan of a's fan for the triangle the segment leaves through tests only c (the
+    vertex after a) for lying on the segment and skips ghost triangles; vertex 1 is c only in
+    a ghost, d in the finite triangle, so it is never seen and the scan ends SEGMENT_STUCK.
+    """
+    tr = Triangulation()
+    ids = tr.insert_points([(20, -15), (19, -15), (18, -15), (18, 39)])
+    with pytest.raises(TriangulationError) as info:
+        tr.insert_segments([(ids[0], ids[2])], [0])
+    assert info.value.reason == "touches"
+    assert info.value.other == ids[1]
+
+
+def orient_signs(points: np.ndarray, a: int, b: int, others: Sequence[int]) -> np.ndarray:
+    """Exact orientation signs of each of ``others`` against the line a -> b."""
+    exact = ExactPoints(points)
+    k = np.asarray(others, dtype=np.int64)
+    return np.sign(exact.orient(np.full(len(k), a), np.full(len(k), b), k)).astype(int)
+
+
+def vertices_inside_segment(points: np.ndarray, a: int, b: int) -> list[int]:
+    """Indices of the points lying on the open segment ab, exactly."""
+    exact = ExactPoints(points)
+    px, py = exact.x, exact.y
+    collinear = orient_signs(points, a, b, range(len(points))) == 0
+    within = ((px - px[a]) * (px - px[b]) <= 0) & ((py - py[a]) * (py - py[b]) <= 0)
+    endpoint = ((px == px[a]) & (py == py[a])) | ((px == px[b]) & (py == py[b]))
+    return np.flatnonzero(collinear & within & ~endpoint).tolist()
+
+
+@st.composite
+def crossing_pair(draw: st.DrawFn) -> np.ndarray:
+    """Integer points 0..3 with segments 0-1 and 2-3 crossing at an inner point; then strays."""
+    rng = np.random.default_rng(draw(seeds))
+    b = np.array(draw(st.tuples(st.integers(4, 40), st.integers(-40, 40))))
+    crossing = draw(st.floats(0.2, 0.8)) * b
+    normal = np.array([-b[1], b[0]]) / np.hypot(*b)
+    c = np.round(crossing + draw(st.floats(2.0, 20.0)) * normal + rng.normal(0, 0.5, 2))
+    d = np.round(crossing - draw(st.floats(2.0, 20.0)) * normal + rng.normal(0, 0.5, 2))
+    strays = rng.integers(-50, 50, (draw(st.integers(0, 60)), 2))
+    return as_points(np.concatenate([[(0, 0), b, c, d], strays]))
+
+
+@pytest.mark.xfail(strict=True, reason=SEGMENT_WALK_BUG)
+@KERNEL_SETTINGS
+@given(pts=crossing_pair())
+def test_crossing_segments_raise_crosses(pts: np.ndarray) -> None:
+    assume((orient_signs(pts, 0, 1, [2, 3]) == [1, -1]).all() or
+           (orient_signs(pts, 0, 1, [2, 3]) == [-1, 1]).all())
+    assume(orient_signs(pts, 2, 3, [0, 1]).prod() == -1)
+    assume(not vertices_inside_segment(pts, 0, 1) and not vertices_inside_segment(pts, 2, 3))
+    tr = Triangulation()
+    ids = tr.insert_points(pts)
+    assume(len(set(ids[:4].tolist())) == 4)
+    tr.insert_segments([ids[[0, 1]]], [5])
+    with pytest.raises(TriangulationError) as info:
+        tr.insert_segments([ids[[2, 3]]], [6])
+    assert info.value.reason == "crosses"
+    assert info.value.other == 5
+    assert tr.check()
+
+
+@pytest.mark.xfail(strict=True, reason=HULL_TOUCH_BUG + "; and " + SEGMENT_WALK_BUG)
+@KERNEL_SETTINGS
+@given(seed=seeds, step=st.tuples(st.integers(-6, 6), st.integers(-6, 6)),
+       k=st.integers(2, 6))
+def test_segment_through_a_vertex_raises_touches(seed: int, step: tuple[int, int], k: int) -> None:
+    assume(step != (0, 0))
+    rng = np.random.default_rng(seed)
+    line = rng.integers(-30, 30, 2) + np.outer(np.arange(k + 1), step)  # k - 1 inner points
+    strays = rng.integers(-40, 40, (rng.integers(1, 40), 2))
+    pts = as_points(np.concatenate([line, strays]))
+    assume(not exactly_collinear(pts))
+    tr = Triangulation()
+    ids = tr.insert_points(pts)
+    with pytest.raises(TriangulationError) as info:
+        tr.insert_segments([(ids[0], ids[k])], [0])
+    assert info.value.reason == "touches"
+    # strays may lie on the segment too: any vertex strictly inside it is a correct answer
+    assert info.value.other in set(ids[vertices_inside_segment(pts, 0, k)].tolist())
+    assert tr.check()
+
+
+# ============================================================================ after classify
+
+
+@st.composite
+def domain_and_probes(draw: st.DrawFn) -> tuple[Domain, np.ndarray]:
+    """A domain and random points over its bounding box and a little beyond."""
+    domain = draw(domains())
+    lo, hi = domain.boundary.min(axis=0), domain.boundary.max(axis=0)
+    rng = np.random.default_rng(draw(seeds))
+    return domain, lo + (hi - lo) * rng.uniform(-0.05, 1.05, (draw(st.integers(1, 120)), 2))
+
+
+def used_vertices(tr: Triangulation, include_outside: bool = False) -> set[int]:
+    return set(np.unique(tr.triangles(include_outside)).tolist())
+
+
+def insert_probes(tr: Triangulation, probes: np.ndarray) -> list[int]:
+    """Insert the probes one by one; the vertex ids of those that were inserted."""
+    results = [tr.insert_point(x, y) for x, y in probes.tolist()]
+    return [v for v in results if v >= 0]
+
+
+@pytest.mark.xfail(strict=True, reason=SEGMENT_WALK_BUG)
+@KERNEL_SETTINGS
+@given(case=domain_and_probes())
+def test_insert_point_after_classify(case: tuple[Domain, np.ndarray]) -> None:
+    domain, probes = case
+    tr, ids = domain.build()
+    before = tr.n_vertices
+    fluid, on_boundary = locate_in_domain(domain, tr.points(), ids, probes)
+    assume(not on_boundary.any())
+    inserted = []
+    for (x, y), in_fluid in zip(probes.tolist(), fluid.tolist()):
+        v = tr.insert_point(x, y)
+        if in_fluid:
+            assert v >= 0 or v == INSERTED_DUPLICATE, f"({x!r}, {y!r}) in the fluid gave {v}"
+            if v >= 0:
+                inserted.append(v)
+                assert tuple(tr.points()[v]) == (x, y)
+        else:
+            assert v == OUTSIDE, f"({x!r}, {y!r}) outside the fluid gave {v}"
+    assert tr.n_vertices == before + len(inserted)
+    assert set(inserted) <= used_vertices(tr)
+    assert_constrained_delaunay_domain(tr, domain, ids)
+
+
+@KERNEL_SETTINGS
+@given(domain=domains(free_points=False), pick=st.integers(0, 10 ** 6))
+def test_point_on_a_boundary_segment_never_becomes_a_node(domain: Domain, pick: int) -> None:
+    tr, ids = domain.build()
+    before = tr.n_vertices
+    a, b = domain.segments[pick % len(domain.segments)]
+    middle = (domain.points[a] + domain.points[b]) / 2  # exact: coordinates on a 2**-24 grid
+    assert locate_in_domain(domain, domain.points, None, middle[None, :])[1].all()
+    assert tr.insert_point(*middle) in (ON_CONSTRAINT, OUTSIDE)
+    assert tr.n_vertices == before
+    assert_constrained_delaunay_domain(tr, domain, ids)
+
+
+def test_point_on_the_outer_boundary_is_on_constraint() -> None:
+    tr, _, _ = square_with_hole()
+    assert tr.insert_point(2.0, 0.0) == ON_CONSTRAINT
+    assert tr.insert_point(0.0, 3.5) == ON_CONSTRAINT
+
+
+@pytest.mark.xfail(strict=True, reason=HOLE_BOUNDARY_BUG)
+def test_point_on_a_hole_boundary_is_on_constraint() -> None:
+    """(3, 2) is the midpoint of the hole's edge (3, 1)-(3, 3).
+
+    Bug: insert() tests T_OUTSIDE of the located triangle before testing whether the point lies
+    on one of its constrained edges; the walk from inside the fluid reaches this point through
+    the hole, stops in the hole's triangle, and returns INSERT_OUTSIDE (-2).
+    """
+    tr, _, _ = square_with_hole()
+    assert tr.insert_point(3.0, 2.0) == ON_CONSTRAINT
+
+
+def test_duplicate_and_outside_points() -> None:
+    tr, _, _ = square_with_hole()
+    assert tr.insert_point(1.0, 1.0) == INSERTED_DUPLICATE
+    assert tr.insert_point(2.0, 2.0) == OUTSIDE        # in the hole
+    assert tr.insert_point(9.0, 9.0) == OUTSIDE        # beyond the convex hull
+    v = tr.insert_point(0.5, 2.0)
+    assert v >= 0
+    assert tr.insert_point(0.5, 2.0) == INSERTED_DUPLICATE
+
+
+@pytest.mark.xfail(strict=True, reason=SEGMENT_WALK_BUG + "; and " + REMOVAL_BUG)
+@KERNEL_SETTINGS
+@given(case=domain_and_probes(), seed=seeds)
+def test_remove_inserted_points(case: tuple[Domain, np.ndarray], seed: int) -> None:
+    domain, probes = case
+    tr, ids = domain.build()
+    inserted = insert_probes(tr, probes)
+    assume(inserted)
+    rng = np.random.default_rng(seed)
+    removed = rng.permutation(inserted)[: rng.integers(1, len(inserted) + 1)].tolist()
+    for v in removed:
+        assert tr.remove_point(v), f"vertex {v} could not be removed"
+        assert v not in used_vertices(tr, include_outside=True)
+        assert not tr.remove_point(v)          # already gone
+    assert set(inserted) - set(removed) <= used_vertices(tr)
+    assert_constrained_delaunay_domain(tr, domain, ids)
+
+
+@pytest.mark.xfail(strict=True, reason=REMOVAL_BUG)
+def test_removal_restores_delaunay() -> None:
+    """Removing interior vertex 4 (2, 6) must leave the Delaunay triangulation of the rest.
+
+    Bug: remove_vertex reduces the degree to three by flips and then legalises only the three
+    edges of the merged triangle; the diagonals created by the earlier flips are never checked,
+    here leaving (7, 3) inside the circle of (6, 1), (0, 2), (3, 0).
+    """
+    tr, ids = triangulate(as_points([(0, 2), (3, 0), (2, 8), (6, 1), (2, 6), (7, 3)]))
+    assert tr.remove_point(int(ids[4]))
+    assert tr.check()
+    assert int(ids[4]) not in used_vertices(tr)
+    assert_locally_delaunay(ExactPoints(tr.points()), tr.triangles())
+
+
+def test_boundary_vertices_are_not_removed() -> None:
+    tr, ids, _ = square_with_hole()
+    before = tr.triangles(include_outside=True)
+    for v in ids.tolist():
+        assert not tr.remove_point(v)
+    np.testing.assert_array_equal(tr.triangles(include_outside=True), before)
+    assert not tr.remove_point(-1)
+    assert not tr.remove_point(tr.n_vertices)
+
+
+def rotated_to_smallest(triangles: np.ndarray) -> list[tuple[int, int, int]]:
+    """Each triangle's vertex cycle rotated to start at its smallest id (orientation kept)."""
+    out = []
+    for tri in np.asarray(triangles).tolist():
+        k = tri.index(min(tri))
+        out.append(tuple(tri[k:] + tri[:k]))
+    return out
+
+
+def strictly_inside_any(exact: ExactPoints, triangles: np.ndarray,
+                        probes: np.ndarray) -> np.ndarray:
+    """For each probe vertex index, whether it is strictly inside one of the CCW triangles."""
+    inside = np.zeros(len(probes), dtype=bool)
+    for a, b, c in np.asarray(triangles).tolist():
+        fa, fb, fc = (np.full(len(probes), v) for v in (a, b, c))
+        inside |= ((exact.orient(fa, fb, probes) > 0) & (exact.orient(fb, fc, probes) > 0)
+                   & (exact.orient(fc, fa, probes) > 0))
+    return inside
+
+
+@pytest.mark.xfail(strict=True, reason=SEGMENT_WALK_BUG)
+@KERNEL_SETTINGS
+@given(case=domain_and_probes(), seed=seeds)
+def test_protected_triangles_survive_insertions_and_removals(case: tuple[Domain, np.ndarray],
+                                                             seed: int) -> None:
+    domain, probes = case
+    tr, _ = domain.build()
+    rng = np.random.default_rng(seed)
+    slots = tr.triangle_ids()
+    chosen = slots[rng.random(len(slots)) < 0.4]
+    tr.protect(chosen)
+    assert (tr.flags(chosen) & PROTECTED_FLAG).all()
+    protected = tr.triangles()[np.isin(slots, chosen)]
+    kept = set(rotated_to_smallest(protected))
+
+    exact = ExactPoints(np.concatenate([tr.points(), probes]))
+    blocked = strictly_inside_any(exact, protected, np.arange(len(probes)) + tr.n_vertices)
+    inserted = []
+    for (x, y), in_protected in zip(probes.tolist(), blocked.tolist()):
+        v = tr.insert_point(x, y)
+        if in_protected:
+            assert v == BLOCKED
+        elif v >= 0:
+            inserted.append(v)
+    for v in inserted:
+        tr.remove_point(v)      # refused when its fan touches a protected triangle
+
+    assert tr.check()
+    now = dict(zip(rotated_to_smallest(tr.triangles()), tr.triangle_ids().tolist()))
+    assert kept <= now.keys()
+    assert (tr.flags([now[t] for t in kept]) & PROTECTED_FLAG).all()
+
+
+def test_protected_fan_blocks_removal() -> None:
+    tr, _, _ = square_with_hole()
+    v = tr.insert_point(0.5, 2.0)
+    assert v >= 0
+    slots = tr.triangle_ids()
+    fan = slots[(tr.triangles() == v).any(axis=1)]
+    tr.protect(fan[:1])
+    before = tr.triangles(include_outside=True)
+    assert not tr.remove_point(v)
+    np.testing.assert_array_equal(tr.triangles(include_outside=True), before)
+    assert tr.check()
