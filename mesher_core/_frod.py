@@ -31,10 +31,11 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
         progress(Progress("background", nodes=tri.n_vertices))
     rows = FrontalRows(tri, background.spacing, geometry.tolerance,
                        [curve.kind != "farfield" for curve in geometry.curves])
+    closing = False
     while rows.rows < MAX_ROWS:
         if should_cancel is not None and should_cancel():
             raise MeshingCancelled(f"cancelled after {rows.rows} frontal rows")
-        inserted = rows.row()
+        inserted = rows.row(closing)
         if max_triangles is not None and 2 * tri.n_vertices > max_triangles:
             raise MeshLimitExceeded(
                 f"the mesh would exceed the limit of {max_triangles} triangles "
@@ -43,7 +44,10 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
             progress(Progress("isotropic", rows=rows.rows, nodes=tri.n_vertices,
                               triangles=2 * tri.n_vertices))
         if inserted == 0:
-            break
+            if closing:
+                break
+            # The fronts have met: closing rows refine what they left above the max-angle bound.
+            closing = True
     triangles = tri.triangles()
     if max_triangles is not None and len(triangles) > max_triangles:
         raise MeshLimitExceeded(f"the mesh has {len(triangles)} triangles, more than the "
@@ -58,6 +62,7 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
         info={"engine": "frod", "tolerance": geometry.tolerance, "rows": rows.rows,
               "nodes_inserted": rows.nodes, "discarded": rows.discarded, "merged": rows.merged,
               "splits": rows.splits, "insert_failures": rows.failed,
+              "closing_rows": rows.closing_rows,
               "repair_nodes": background.repair_nodes,
               "unrepaired_liaisons": background.unrepaired,
               "warnings": ([] if geometry.layers is None else

@@ -16,9 +16,9 @@ import numpy as np
 from .._geometry import BoundaryGraph, Geometry
 from .._initial import initial_triangulation
 from ..kernel._cdt_cy import Triangulation
-from ._spacing_cy import SpacingField
+from ._spacing_cy import GRADIENT_LIMIT, SpacingField
 
-__all__ = ["Background", "boundary_spacing", "build_background"]
+__all__ = ["Background", "boundary_spacing", "build_background", "limit_gradient"]
 
 #: Repair gives up after this many background nodes per disconnect pair (a safety net: the
 #: paper needed one node between main element and flap).
@@ -102,6 +102,29 @@ def _illicit(triangles: np.ndarray, membership: np.ndarray, pairs) -> np.ndarray
     return bad
 
 
+def limit_gradient(points: np.ndarray, triangles: np.ndarray, h: np.ndarray,
+                   limit: float = GRADIENT_LIMIT) -> np.ndarray:
+    """Lower ``h`` until ``h[j] <= h[i] + limit * |x_i - x_j|`` along every background edge.
+
+    Vertex values that grow faster than ``limit`` between neighbours (a repair node next to a
+    trailing edge, a coarse far-field node joined to a fine wall) would make the interpolated
+    spacing jump within a few cells. Relaxation over the edges converges in as many sweeps as
+    the longest chain of corrections.
+    """
+    h = np.array(h, dtype=np.float64)
+    if not np.isfinite(limit) or len(triangles) == 0:
+        return h
+    edges = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    length = np.hypot(*(points[edges[:, 1]] - points[edges[:, 0]]).T)
+    for _ in range(len(h)):
+        before = h.copy()
+        np.minimum.at(h, edges[:, 1], h[edges[:, 0]] + limit * length)
+        np.minimum.at(h, edges[:, 0], h[edges[:, 1]] + limit * length)
+        if np.array_equal(before, h):
+            break
+    return h
+
+
 def build_background(geometry: Geometry, exponent: float = 1.0) -> Background:
     """Build the background mesh and its spacing field for ``geometry``.
 
@@ -158,6 +181,6 @@ def build_background(geometry: Geometry, exponent: float = 1.0) -> Background:
                     break
             if not inserted:
                 refused.add(tuple(sorted(corners)))
-    h_array = np.asarray(h, dtype=np.float64)
+    h_array = limit_gradient(tri.points(), tri.triangles(), np.asarray(h, dtype=np.float64))
     return Background(tri, h_array, SpacingField(tri, h_array, exponent), repair, unrepaired,
                       gradient)

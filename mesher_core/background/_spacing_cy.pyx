@@ -2,13 +2,16 @@
 """Spacing ``h`` interpolated on the background mesh, located by walking (no scans)."""
 
 from libc.stdlib cimport malloc, free
-from libc.math cimport pow, fabs
+from libc.math cimport pow, sqrt
 import numpy as np
 cimport numpy as cnp
 
 from mesher_core.kernel._cdt_cy cimport Triangulation, INF
 
 cnp.import_array()
+
+#: Default largest growth of h per unit distance from a background vertex (see SpacingField).
+GRADIENT_LIMIT = 0.25
 
 
 cdef class SpacingField:
@@ -23,9 +26,15 @@ cdef class SpacingField:
     exponent : float
         1 interpolates ``h`` linearly; another value q interpolates ``h**q`` (q < 1 carries fine
         spacing further into the domain, the paper's optional power law).
+    gradient_limit : float
+        Inside a background triangle, ``h`` never exceeds ``h_i + gradient_limit * |x - x_i|``
+        for its vertices i. Linear interpolation over a skinny background triangle (a trailing
+        edge joined to a far-field node) would otherwise grow ``h`` by orders of magnitude within
+        a few cells; the bounds of the method assume a small gradient. ``inf`` disables it.
     """
 
-    def __cinit__(self, Triangulation background, h, double exponent=1.0):
+    def __cinit__(self, Triangulation background, h, double exponent=1.0,
+                  double gradient_limit=GRADIENT_LIMIT):
         arr = np.ascontiguousarray(h, dtype=np.float64)
         if arr.shape[0] < background.nv:
             raise ValueError("need a spacing for every background vertex")
@@ -40,6 +49,7 @@ cdef class SpacingField:
         for i in range(self.n_h):
             self.h[i] = arr[i] if exponent == 1.0 else pow(arr[i], exponent)
         self.exponent = exponent
+        self.gradient_limit = gradient_limit
         self.hint = background.last_tri
         self.grad_x = 0.0
         self.grad_y = 0.0
@@ -100,6 +110,28 @@ cdef class SpacingField:
             s = value / (self.exponent * (l0 * ha + l1 * hb + l2 * hc))
             self.grad_x *= s
             self.grad_y *= s
+        return self.limit_growth(value, x, y, a, b, c)
+
+    cdef double limit_growth(self, double value, double x, double y, int a, int b,
+                             int c) noexcept nogil:
+        cdef int k, v
+        cdef double hv, dx, dy, d, cone
+        cdef int corners[3]
+        corners[0] = a
+        corners[1] = b
+        corners[2] = c
+        for k in range(3):
+            v = corners[k]
+            hv = self.h[v] if self.exponent == 1.0 else pow(self.h[v], 1.0 / self.exponent)
+            dx = x - self.bg.xy[2 * v]
+            dy = y - self.bg.xy[2 * v + 1]
+            d = sqrt(dx * dx + dy * dy)
+            cone = hv + self.gradient_limit * d
+            if cone < value:
+                value = cone
+                if d > 0.0:
+                    self.grad_x = self.gradient_limit * dx / d
+                    self.grad_y = self.gradient_limit * dy / d
         return value
 
     def __call__(self, points):

@@ -113,7 +113,9 @@ cdef class FrontalRows:
     cdef int* retry
     cdef int n_retry
     cdef int retry_cap
-    cdef public long rows, nodes, discarded, merged, splits, failed
+    cdef public long rows, nodes, discarded, merged, splits, failed, closing_rows
+    cdef bint closing
+    cdef double cos_gamma
 
     def __cinit__(self, Triangulation tri, SpacingField spacing, double tolerance, frontal_curves):
         cdef Py_ssize_t i
@@ -138,6 +140,11 @@ cdef class FrontalRows:
         self.hcap = self.n_inserted = self.ins_cap = 0
         self.stamp = 0
         self.rows = self.nodes = self.discarded = self.merged = self.splits = self.failed = 0
+        self.closing_rows = 0
+        self.closing = False
+        # cos of the paper's max-angle bound gamma(a) = 2 atan(s - 1/(4s)), s = 1 + sqrt(1/a^2 - 1/4)
+        s_ = 1.0 + sqrt(1.0 / (tolerance * tolerance) - 0.25)
+        self.cos_gamma = np.cos(2.0 * np.arctan(s_ - 1.0 / (4.0 * s_)))
         if self.frontal_curve == NULL:
             raise MemoryError()
         self.frontal_curve[0] = 0
@@ -219,6 +226,10 @@ cdef class FrontalRows:
         if not self.fluid(t) or (self.tri.tf[t] & T_PROTECTED):
             return
         tg = self.good(t)
+        if self.closing:
+            if not tg:
+                self.close_obtuse(t)
+            return
         for i in range(3):
             e = 3 * t + i
             code = self.tri.tn[e]
@@ -231,6 +242,29 @@ cdef class FrontalRows:
                     self.front_edge(t, i)
             elif self.fluid(n) and self.good(n):
                 self.front_edge(t, i)
+
+    cdef void close_obtuse(self, int t) noexcept nogil:
+        """Closing rows: a triangle whose largest angle exceeds gamma(a) gets the nodes of the
+        bound's construction, on the medians of the two faces adjacent to that angle, whether
+        or not a good triangle lies across them (fronts that met can leave such cells)."""
+        cdef int k, a, b, c
+        cdef double ux, uy, vx, vy, cosang
+        for k in range(3):
+            a = self.tri.tv[3 * t + k]
+            b = self.tri.tv[3 * t + nxt(k)]
+            c = self.tri.tv[3 * t + prv(k)]
+            ux = self.tri.xy[2 * b] - self.tri.xy[2 * a]
+            uy = self.tri.xy[2 * b + 1] - self.tri.xy[2 * a + 1]
+            vx = self.tri.xy[2 * c] - self.tri.xy[2 * a]
+            vy = self.tri.xy[2 * c + 1] - self.tri.xy[2 * a + 1]
+            cosang = (ux * vx + uy * vy) / sqrt((ux * ux + uy * uy) * (vx * vx + vy * vy))
+            if cosang < self.cos_gamma:
+                # faces a-b (opposite c) and c-a (opposite b)
+                if self.tri.tc[3 * t + prv(k)] == 0:
+                    self.front_edge(t, prv(k))
+                if self.tri.tc[3 * t + nxt(k)] == 0:
+                    self.front_edge(t, nxt(k))
+                return
 
     cdef void front_edge(self, int t, int i) noexcept nogil:
         """Build the new node of the frontal edge opposite vertex i of the bad triangle t."""
@@ -514,11 +548,20 @@ cdef class FrontalRows:
         self.n_retry = 0
         return 0
 
-    def row(self):
-        """Run one frontal row; returns the number of nodes inserted."""
+    def row(self, bint closing=False):
+        """Run one frontal row; returns the number of nodes inserted.
+
+        With ``closing``, the row instead refines every bad triangle whose largest angle
+        exceeds gamma(a) (see ``close_obtuse``), looking at all triangles once.
+        """
         cdef int k, v, where, status = 0
         cdef Triangulation tri = self.tri
         cdef void* p
+        if closing:
+            self.n_cand = 0
+            self._seed_all()
+            self.closing_rows += 1
+        self.closing = closing
         with nogil:
             self.stamp += 1
             if self.reserve_stamps() != 0 or self.grid_reserve(self.n_cand * 6 + 16) != 0:
