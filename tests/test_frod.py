@@ -112,7 +112,7 @@ def test_quality_beats_gmsh_and_triangle_at_default_tolerance(default_meshes, na
 
 
 @pytest.mark.parametrize("name", AEROFOILS)
-@pytest.mark.parametrize("a", [0.5, 0.6])
+@pytest.mark.parametrize("a", [0.5, 0.6, 0.7])
 def test_max_angle_bound_where_the_proofs_apply(geometries, name, a):
     mesh = mc.generate(_with(geometries[name], tolerance=a))
     certificate = mc.quality(mesh, a)["certificate"]
@@ -121,9 +121,9 @@ def test_max_angle_bound_where_the_proofs_apply(geometries, name, a):
 
 
 @pytest.mark.parametrize("name", AEROFOILS)
-@pytest.mark.parametrize("a", [0.7, 0.8, 0.9, 1.0])
-@pytest.mark.xfail(strict=False, reason="issue 3 open: near the trailing edges, where the spacing "
-                   "gradient is steep, a few cells exceed gamma(a) for a >= 0.7")
+@pytest.mark.parametrize("a", [0.8, 0.9, 1.0])
+@pytest.mark.xfail(strict=False, reason="issue 3 open: the bounds assume a zero spacing gradient; "
+                   "for a >= 0.8 a few cells where h varies (trailing edges, gaps) exceed gamma(a)")
 def test_max_angle_bound_for_narrow_tolerances(geometries, name, a):
     mesh = mc.generate(_with(geometries[name], tolerance=a))
     assert mc.quality(mesh, a)["certificate"]["measured"]["max_angle"] <= frod_bounds(a)["gamma"] + 0.5
