@@ -33,6 +33,9 @@ class Settings(BaseSettings):
         RQ workers through Redis.
     redis_url : str
         Redis connection URL of the ``rq`` backend.
+    redis_namespace : str
+        Prefix of every Redis key of the ``rq`` backend, and the name of its RQ queue; several
+        services can share one Redis under different namespaces.
     max_body_bytes : int
         Largest accepted request body; larger ones get 413 before any parsing.
     max_points : int
@@ -42,7 +45,8 @@ class Settings(BaseSettings):
     job_timeout_s : float
         Wall-clock limit of one job run; its process is killed when it is exceeded.
     max_concurrent_jobs : int
-        Number of job processes that may run at once (default: the number of CPUs).
+        Number of job processes that may run at once (default: the number of CPUs). With the
+        ``rq`` backend the number of ``frod worker`` processes sets it instead.
     api_keys : list of SecretStr
         Accepted ``Authorization: Bearer`` keys. Empty (the default) turns authentication off.
     cors_origins : list of str
@@ -64,6 +68,7 @@ class Settings(BaseSettings):
     data_dir: Path = Path("data")
     backend: Literal["embedded", "rq"] = "embedded"
     redis_url: str = "redis://127.0.0.1:6379/0"
+    redis_namespace: str = Field(default="frod", pattern=r"^[A-Za-z0-9_-]{1,64}$")
     max_body_bytes: int = Field(default=16 * 1024 * 1024, ge=1024)
     max_points: int = Field(default=200_000, ge=3)
     max_triangles: int = Field(default=5_000_000, ge=1)

@@ -122,6 +122,14 @@ def mesher_missing(engine: str = "triangle") -> str | None:
 # ------------------------------------------------------------------------------------------------
 # A server in a subprocess
 # ------------------------------------------------------------------------------------------------
+def _die_with_parent() -> None:
+    """In a child before exec: get SIGTERM when the test process dies, even by a crash."""
+    import ctypes
+
+    pr_set_pdeathsig = 1
+    ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
+
+
 def free_port() -> int:
     """A TCP port on 127.0.0.1 that nothing listens on right now."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
@@ -162,7 +170,7 @@ class ServiceProcess:
             [sys.executable, "-m", "service", "serve", "--host", "127.0.0.1",
              "--port", str(self.port), "--log-level", "warning"],
             cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT,
-            start_new_session=True)
+            start_new_session=True, preexec_fn=_die_with_parent)
         log.close()
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
@@ -196,6 +204,45 @@ class ServiceProcess:
 
     def log(self) -> str:
         return self.log_path.read_text(errors="replace") if self.log_path.exists() else ""
+
+
+class WorkerProcess:
+    """``python -m service worker`` (an RQ worker of the ``rq`` backend) in a subprocess."""
+
+    def __init__(self, log_path: Path, **env: str) -> None:
+        self.log_path = Path(log_path)
+        self.env = {key: str(value) for key, value in env.items()}
+        self.process: subprocess.Popen | None = None
+
+    def start(self) -> "WorkerProcess":
+        env = {**os.environ, **self.env}
+        env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), env.get("PYTHONPATH")]))
+        log = open(self.log_path, "ab")
+        self.process = subprocess.Popen([sys.executable, "-m", "service", "worker"], cwd=ROOT,
+                                        env=env, stdout=log, stderr=subprocess.STDOUT,
+                                        start_new_session=True, preexec_fn=_die_with_parent)
+        log.close()
+        return self
+
+    @property
+    def pid(self) -> int:
+        return self.process.pid
+
+    def stop(self, sig: int = signal.SIGTERM, timeout: float = 10.0) -> None:
+        if self.process is None or self.process.poll() is not None:
+            return
+        self.process.send_signal(sig)
+        try:
+            self.process.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.process.pid, signal.SIGKILL)
+            self.process.wait(timeout=5)
+
+
+def parent_pid(pid: int) -> int:
+    """The parent of a process (from /proc)."""
+    with open(f"/proc/{pid}/stat") as handle:
+        return int(handle.read().rpartition(")")[2].split()[1])
 
 
 def submit(client: Any, geometry: dict[str, Any], engine: str = "triangle",

@@ -17,7 +17,7 @@ from service.dependencies import JOB_ID_PATTERN
 from service.metrics import render_metrics
 from service.openapi_export import openapi_text
 from service.queue import EmbeddedJobQueue
-from service.queue._embedded import new_job_id
+from service.queue._base import new_job_id
 from service.routers.mesh_jobs import _format_from_accept, _parse_wait
 from service.settings import Settings
 

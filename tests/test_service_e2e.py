@@ -7,6 +7,7 @@ Meshes are read back with Gmsh and VTK's own readers.
 from __future__ import annotations
 
 import json
+import signal
 import socket
 import time
 from pathlib import Path
@@ -43,6 +44,9 @@ def client(server):
 def gmsh_session():
     gmsh = pytest.importorskip("gmsh")
     gmsh.initialize(readConfigFiles=False, interruptible=False)
+    # Gmsh resets SIGPIPE to its default (terminate) behind Python's back; a write to a socket
+    # the server closed (the 413 test) would then kill the test process instead of raising.
+    signal.signal(signal.SIGPIPE, signal.SIG_IGN)
     gmsh.option.setNumber("General.Terminal", 0)
     yield gmsh
     gmsh.finalize()

@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import abc
+import base64
+import binascii
 import hashlib
 import json
 import os
+import secrets
 import tempfile
 import threading
 from dataclasses import dataclass, field
@@ -30,6 +33,11 @@ __all__ = [
     "QueueStats",
     "ResultCorrupted",
     "SubmitOutcome",
+    "decode_cursor",
+    "encode_cursor",
+    "fingerprint_request",
+    "new_job_id",
+    "write_atomically",
 ]
 
 JobStatus = Literal["queued", "running", "succeeded", "failed", "canceled"]
@@ -119,6 +127,28 @@ class QueueStats:
     duration_count: int
     duration_sum: float
     running_slots: int
+
+
+def new_job_id() -> str:
+    """An unguessable job id: 128 random bits, URL safe (22 characters)."""
+    return secrets.token_urlsafe(16)
+
+
+def encode_cursor(seq: int) -> str:
+    """Opaque pagination cursor for the position after job number ``seq``."""
+    return base64.urlsafe_b64encode(f"seq:{seq}".encode()).decode().rstrip("=")
+
+
+def decode_cursor(cursor: str) -> int:
+    """The job number of a cursor from :func:`encode_cursor`; ValueError if it is not one."""
+    try:
+        text = base64.urlsafe_b64decode(cursor + "=" * (-len(cursor) % 4)).decode()
+        prefix, _, value = text.partition(":")
+        if prefix != "seq" or not value.isdigit():
+            raise ValueError
+        return int(value)
+    except (ValueError, binascii.Error, UnicodeDecodeError):
+        raise ValueError(f"invalid cursor {cursor!r}") from None
 
 
 def fingerprint_request(document: Mapping[str, Any], engine: str) -> str:

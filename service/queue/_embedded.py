@@ -26,23 +26,18 @@ from typing import Any, Mapping
 from ..problems import problem_body
 from ..settings import Settings
 from ._base import (IdempotencyConflict, JobNotFinished, JobPage, JobQueue, JobRecord, QueueStats,
-                    SubmitOutcome, fingerprint_request, write_atomically)
+                    SubmitOutcome, fingerprint_request, new_job_id, write_atomically)
 from ._process import JobProcess, wait_any
 from ._runner import warm_up
 from ._store import JobStore
 
-__all__ = ["EmbeddedJobQueue", "new_job_id"]
+__all__ = ["EmbeddedJobQueue"]
 
 _log = logging.getLogger("service.queue")
 
 #: Owner tokens of the supervisors alive in this process (to tell a dead one with our pid).
 _LIVE_TOKENS: set[str] = set()
 _HOST = socket.gethostname()
-
-
-def new_job_id() -> str:
-    """An unguessable job id: 128 random bits, URL safe (22 characters)."""
-    return secrets.token_urlsafe(16)
 
 
 def _owner_is_dead(owner: str | None) -> bool:

@@ -8,8 +8,6 @@ supervisor renews; a job whose lease ran out lost its supervisor and is recovere
 
 from __future__ import annotations
 
-import base64
-import binascii
 import json
 import sqlite3
 import threading
@@ -19,7 +17,8 @@ from pathlib import Path
 from typing import Any, Iterator, Mapping
 
 from ..problems import problem_body
-from ._base import DURATION_BUCKETS, JOB_STATUSES, JobPage, JobRecord, QueueStats
+from ._base import (DURATION_BUCKETS, JOB_STATUSES, JobPage, JobRecord, QueueStats, decode_cursor,
+                    encode_cursor)
 
 __all__ = ["JobStore"]
 
@@ -67,21 +66,6 @@ def _record(row: sqlite3.Row) -> JobRecord:
         error=json.loads(row["error"]) if row["error"] else None,
         result=json.loads(row["result"]) if row["result"] else None,
         cancel_requested=bool(row["cancel_requested"]), version=row["version"], seq=row["seq"])
-
-
-def _encode_cursor(seq: int) -> str:
-    return base64.urlsafe_b64encode(f"seq:{seq}".encode()).decode().rstrip("=")
-
-
-def _decode_cursor(cursor: str) -> int:
-    try:
-        text = base64.urlsafe_b64decode(cursor + "=" * (-len(cursor) % 4)).decode()
-        prefix, _, value = text.partition(":")
-        if prefix != "seq" or not value.isdigit():
-            raise ValueError
-        return int(value)
-    except (ValueError, binascii.Error, UnicodeDecodeError):
-        raise ValueError(f"invalid cursor {cursor!r}") from None
 
 
 class JobStore:
@@ -148,7 +132,7 @@ class JobStore:
         args: list[Any] = [principal]
         if cursor:
             sql += " AND seq < ?"
-            args.append(_decode_cursor(cursor))
+            args.append(decode_cursor(cursor))
         if status:
             sql += " AND status = ?"
             args.append(status)
@@ -156,7 +140,7 @@ class JobStore:
         args.append(limit + 1)
         rows = self._connection().execute(sql, args).fetchall()
         items = tuple(_record(r) for r in rows[:limit])
-        next_cursor = _encode_cursor(items[-1].seq) if len(rows) > limit else None
+        next_cursor = encode_cursor(items[-1].seq) if len(rows) > limit else None
         return JobPage(items=items, next_cursor=next_cursor)
 
     def find_idempotent(self, principal: str, key: str) -> tuple[JobRecord, str] | None:

@@ -1,0 +1,602 @@
+"""The RQ backend: job records and results in Redis, jobs run by RQ workers.
+
+Nothing but Redis connects the HTTP servers and the workers: the geometry, the job record, its
+progress and its result files all travel through it (keys under ``FROD_REDIS_NAMESPACE``). The
+servers keep only a local cache of converted downloads.
+
+An RQ worker (``frod worker``) forks a work horse per job, as RQ does; the horse supervises the
+job's own process with the same :class:`~service.queue._process.JobProcess` as the embedded
+backend, so cancellation (a flag in the job record, polled ten times a second), the time limit
+and crash reporting behave the same. The horse holds a lease on the job while it runs; a server
+whose janitor finds a lease run out (the worker died) queues the job again once, then fails it.
+Concurrency is the number of worker processes.
+
+Every state change is one Lua script, so it is atomic and guarded: a stale horse (its lease
+taken over) can no longer change the job.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import logging
+import multiprocessing
+import os
+import shutil
+import socket
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any, Mapping
+
+from redis import Redis
+from rq import Queue, Worker, get_current_job
+
+from ..problems import problem_body
+from ..settings import Settings
+from ._base import (DURATION_BUCKETS, JOB_STATUSES, IdempotencyConflict, JobNotFinished, JobPage,
+                    JobQueue, JobRecord, QueueStats, ResultCorrupted, SubmitOutcome, decode_cursor,
+                    encode_cursor, fingerprint_request, new_job_id)
+from ._process import JobProcess, wait_any
+
+__all__ = ["RQJobQueue", "perform_job", "run_rq_worker"]
+
+_log = logging.getLogger("service.queue.rq")
+
+LEASE_S = 3.0  # renewed every tick (0.1 s) by the horse
+TICK_S = 0.1
+PROGRESS_INTERVAL_S = 0.2
+#: Extra seconds RQ grants a job beyond the service's own limit (ours fires first).
+RQ_TIMEOUT_MARGIN_S = 30
+
+
+# ------------------------------------------------------------------------------------------------
+# Lua scripts. ARGV[1] is always the key prefix ("<namespace>:").
+# ------------------------------------------------------------------------------------------------
+_FINISH_BODY = """
+local function finish(p, id, status, now, error_json, result_json, progress_json, buckets)
+  local k = p .. 'job:' .. id
+  local old = redis.call('HGET', k, 'status')
+  local started = tonumber(redis.call('HGET', k, 'started'))
+  redis.call('HSET', k, 'status', status, 'finished', now, 'owner', '', 'lease_expires', '',
+             'error', error_json, 'result', result_json, 'progress', progress_json)
+  redis.call('HINCRBY', k, 'version', 1)
+  redis.call('SMOVE', p .. 'status:' .. old, p .. 'status:' .. status, id)
+  redis.call('HINCRBY', p .. 'counters', 'finished:' .. status, 1)
+  if started then
+    local duration = tonumber(now) - started
+    redis.call('HINCRBY', p .. 'counters', 'duration_count', 1)
+    redis.call('HINCRBYFLOAT', p .. 'counters', 'duration_sum', duration)
+    for le in string.gmatch(buckets, '[^,]+') do
+      if duration <= tonumber(le) then
+        redis.call('HINCRBY', p .. 'counters', 'duration_le:' .. le, 1)
+      end
+    end
+  end
+end
+"""
+
+# ARGV: prefix, id, principal, engine, fingerprint, idempotency key ('' for none), now, geometry
+_SUBMIT = """
+local p, id, principal = ARGV[1], ARGV[2], ARGV[3]
+local idem = ARGV[6]
+if idem ~= '' then
+  local existing = redis.call('GET', p .. 'idem:' .. principal .. ':' .. idem)
+  if existing then return {0, existing} end
+  redis.call('SET', p .. 'idem:' .. principal .. ':' .. idem, id)
+end
+local seq = redis.call('INCR', p .. 'seq')
+redis.call('HSET', p .. 'job:' .. id, 'id', id, 'principal', principal, 'engine', ARGV[4],
+           'fingerprint', ARGV[5], 'idempotency_key', idem, 'status', 'queued',
+           'created', ARGV[7], 'started', '', 'finished', '', 'attempts', 0,
+           'interruptions', 0, 'owner', '', 'lease_expires', '', 'cancel_requested', 0,
+           'progress', '{}', 'error', '', 'result', '', 'version', 1, 'seq', seq)
+redis.call('SET', p .. 'geometry:' .. id, ARGV[8])
+redis.call('ZADD', p .. 'jobs:' .. principal, seq, id)
+redis.call('SADD', p .. 'status:queued', id)
+return {1, id}
+"""
+
+# ARGV: prefix, id, attempt, owner, now, lease_s  ->  1 started, 0 not to be run
+_START = """
+local p, id = ARGV[1], ARGV[2]
+local k = p .. 'job:' .. id
+if redis.call('HGET', k, 'status') ~= 'queued' then return 0 end
+if tonumber(redis.call('HGET', k, 'attempts')) + 1 ~= tonumber(ARGV[3]) then return 0 end
+redis.call('HSET', k, 'status', 'running', 'owner', ARGV[4], 'attempts', ARGV[3],
+           'started', ARGV[5], 'lease_expires', tonumber(ARGV[5]) + tonumber(ARGV[6]),
+           'progress', '{"stage": "starting"}')
+redis.call('HINCRBY', k, 'version', 1)
+redis.call('SMOVE', p .. 'status:queued', p .. 'status:running', id)
+return 1
+"""
+
+# ARGV: prefix, id, owner, attempt, now, lease_s, progress ('' for none)
+#   -> -1 the job is not ours any more, 0 carry on, 1 cancellation requested
+_RENEW = """
+local p, id = ARGV[1], ARGV[2]
+local k = p .. 'job:' .. id
+local f = redis.call('HMGET', k, 'status', 'owner', 'attempts', 'cancel_requested')
+if f[1] ~= 'running' or f[2] ~= ARGV[3] or f[3] ~= ARGV[4] then return -1 end
+redis.call('HSET', k, 'lease_expires', tonumber(ARGV[5]) + tonumber(ARGV[6]))
+if ARGV[7] ~= '' then
+  redis.call('HSET', k, 'progress', ARGV[7])
+  redis.call('HINCRBY', k, 'version', 1)
+end
+if f[4] == '1' then return 1 end
+return 0
+"""
+
+# ARGV: prefix, id, owner, attempt, status, now, error, result, progress, buckets
+_FINISH_OWNED = _FINISH_BODY + """
+local p, id = ARGV[1], ARGV[2]
+local f = redis.call('HMGET', p .. 'job:' .. id, 'status', 'owner', 'attempts')
+if f[1] ~= 'running' or f[2] ~= ARGV[3] or f[3] ~= ARGV[4] then return 0 end
+finish(p, id, ARGV[5], ARGV[6], ARGV[7], ARGV[8], ARGV[9], ARGV[10])
+return 1
+"""
+
+# ARGV: prefix, id, principal, now, buckets -> 'missing', 'canceled', 'flagged', or the status
+_CANCEL = _FINISH_BODY + """
+local p, id = ARGV[1], ARGV[2]
+local k = p .. 'job:' .. id
+local f = redis.call('HMGET', k, 'status', 'principal')
+if not f[1] or f[2] ~= ARGV[3] then return 'missing' end
+if f[1] == 'queued' then
+  finish(p, id, 'canceled', ARGV[4], '', '', '{"stage": "canceled"}', ARGV[5])
+  return 'canceled'
+end
+if f[1] == 'running' then
+  if redis.call('HGET', k, 'cancel_requested') ~= '1' then
+    redis.call('HSET', k, 'cancel_requested', 1)
+    redis.call('HINCRBY', k, 'version', 1)
+  end
+  return 'flagged'
+end
+return f[1]
+"""
+
+# ARGV: prefix, id, now, buckets, interrupted problem
+#   -> 'alive', 'requeued:<next attempt>', 'canceled', 'failed' or 'gone'
+_RECOVER = _FINISH_BODY + """
+local p, id = ARGV[1], ARGV[2]
+local k = p .. 'job:' .. id
+local f = redis.call('HMGET', k, 'status', 'lease_expires', 'cancel_requested', 'interruptions',
+                     'attempts', 'progress')
+if f[1] ~= 'running' then return 'gone' end
+if tonumber(f[2]) and tonumber(f[2]) >= tonumber(ARGV[3]) then return 'alive' end
+if f[3] == '1' then
+  finish(p, id, 'canceled', ARGV[3], '', '', '{"stage": "canceled"}', ARGV[4])
+  return 'canceled'
+end
+if tonumber(f[4]) < 1 then
+  redis.call('HSET', k, 'status', 'queued', 'owner', '', 'lease_expires', '', 'started', '',
+             'progress', '{}', 'interruptions', tonumber(f[4]) + 1)
+  redis.call('HINCRBY', k, 'version', 1)
+  redis.call('SMOVE', p .. 'status:running', p .. 'status:queued', id)
+  return 'requeued:' .. (tonumber(f[5]) + 1)
+end
+finish(p, id, 'failed', ARGV[3], ARGV[5], '', '{"stage": "failed"}', ARGV[4])
+return 'failed'
+"""
+
+# ARGV: prefix, id, now, buckets, problem -> 1 if the queued job is now failed
+_FAIL_QUEUED = _FINISH_BODY + """
+local p, id = ARGV[1], ARGV[2]
+if redis.call('HGET', p .. 'job:' .. id, 'status') ~= 'queued' then return 0 end
+finish(p, id, 'failed', ARGV[3], ARGV[5], '', '{"stage": "failed"}', ARGV[4])
+return 1
+"""
+
+# ARGV: prefix, id, principal -> 1 deleted, 0 missing, -1 not finished
+_DELETE = """
+local p, id = ARGV[1], ARGV[2]
+local k = p .. 'job:' .. id
+local f = redis.call('HMGET', k, 'status', 'principal', 'idempotency_key', 'result')
+if not f[1] or f[2] ~= ARGV[3] then return 0 end
+if f[1] == 'queued' or f[1] == 'running' then return -1 end
+if f[3] and f[3] ~= '' then redis.call('DEL', p .. 'idem:' .. f[2] .. ':' .. f[3]) end
+if f[4] and f[4] ~= '' then
+  local files = cjson.decode(f[4])['files']
+  for _, record in pairs(files) do redis.call('DEL', record['key']) end
+end
+redis.call('DEL', k, p .. 'geometry:' .. id)
+redis.call('ZREM', p .. 'jobs:' .. f[2], id)
+redis.call('SREM', p .. 'status:' .. f[1], id)
+return 1
+"""
+
+_BUCKETS = ",".join(repr(le) for le in DURATION_BUCKETS)
+
+
+def _optional_float(value: str | None) -> float | None:
+    return float(value) if value else None
+
+
+class _RedisJobs:
+    """Job records in Redis under ``<namespace>:``; the Lua scripts above do every change."""
+
+    def __init__(self, redis: Any, namespace: str) -> None:
+        self.redis = redis
+        self.prefix = f"{namespace}:"
+        self._submit = redis.register_script(_SUBMIT)
+        self._start = redis.register_script(_START)
+        self._renew = redis.register_script(_RENEW)
+        self._finish = redis.register_script(_FINISH_OWNED)
+        self._cancel = redis.register_script(_CANCEL)
+        self._recover = redis.register_script(_RECOVER)
+        self._delete = redis.register_script(_DELETE)
+        self._fail_queued = redis.register_script(_FAIL_QUEUED)
+
+    @staticmethod
+    def _text(value: Any) -> str:
+        return value.decode() if isinstance(value, bytes) else str(value)
+
+    def _record(self, raw: Mapping[bytes, bytes]) -> JobRecord | None:
+        if not raw:
+            return None
+        f = {self._text(k): self._text(v) for k, v in raw.items()}
+        return JobRecord(
+            id=f["id"], principal=f["principal"], engine=f["engine"], status=f["status"],
+            created=float(f["created"]), started=_optional_float(f.get("started")),
+            finished=_optional_float(f.get("finished")), attempts=int(f["attempts"]),
+            progress=json.loads(f.get("progress") or "{}"),
+            error=json.loads(f["error"]) if f.get("error") else None,
+            result=json.loads(f["result"]) if f.get("result") else None,
+            cancel_requested=f.get("cancel_requested") == "1", version=int(f["version"]),
+            seq=int(f["seq"]))
+
+    def get(self, job_id: str) -> JobRecord | None:
+        return self._record(self.redis.hgetall(self.prefix + "job:" + job_id))
+
+    def fingerprint(self, job_id: str) -> str | None:
+        value = self.redis.hget(self.prefix + "job:" + job_id, "fingerprint")
+        return self._text(value) if value is not None else None
+
+    def submit(self, job_id: str, principal: str, engine: str, fingerprint: str,
+               idempotency_key: str | None, geometry: bytes) -> tuple[bool, str]:
+        created, winner = self._submit(args=[self.prefix, job_id, principal, engine, fingerprint,
+                                             idempotency_key or "", time.time(), geometry])
+        return bool(created), self._text(winner)
+
+    def geometry(self, job_id: str) -> bytes | None:
+        return self.redis.get(self.prefix + "geometry:" + job_id)
+
+    def start(self, job_id: str, attempt: int, owner: str) -> bool:
+        return bool(self._start(args=[self.prefix, job_id, attempt, owner, time.time(),
+                                      LEASE_S]))
+
+    def renew(self, job_id: str, owner: str, attempt: int,
+              progress: Mapping[str, Any] | None) -> int:
+        return int(self._renew(args=[self.prefix, job_id, owner, attempt, time.time(), LEASE_S,
+                                     json.dumps(dict(progress)) if progress else ""]))
+
+    def finish(self, job_id: str, owner: str, attempt: int, status: str, *,
+               error: Mapping[str, Any] | None, result: Mapping[str, Any] | None,
+               progress: Mapping[str, Any]) -> bool:
+        final_progress = {**progress, "stage": status}
+        return bool(self._finish(args=[
+            self.prefix, job_id, owner, attempt, status, time.time(),
+            json.dumps(error) if error else "", json.dumps(result) if result else "",
+            json.dumps(final_progress), _BUCKETS]))
+
+    def cancel(self, job_id: str, principal: str) -> str:
+        return self._text(self._cancel(args=[self.prefix, job_id, principal, time.time(),
+                                             _BUCKETS]))
+
+    def recover(self, job_id: str) -> str:
+        problem = problem_body(500, "job-interrupted", "The worker running this job stopped "
+                               "twice while it ran; it is not tried again.",
+                               title="Job interrupted")
+        return self._text(self._recover(args=[self.prefix, job_id, time.time(), _BUCKETS,
+                                              json.dumps(problem)]))
+
+    def delete(self, job_id: str, principal: str) -> int:
+        return int(self._delete(args=[self.prefix, job_id, principal]))
+
+    def fail_queued(self, job_id: str, problem: Mapping[str, Any]) -> bool:
+        return bool(self._fail_queued(args=[self.prefix, job_id, time.time(), _BUCKETS,
+                                            json.dumps(problem)]))
+
+    def running_ids(self) -> list[str]:
+        return [self._text(m) for m in self.redis.smembers(self.prefix + "status:running")]
+
+    def page(self, principal: str, *, limit: int, cursor: str | None,
+             status: str | None) -> JobPage:
+        key = self.prefix + "jobs:" + principal
+        upper = f"({decode_cursor(cursor)}" if cursor else "+inf"
+        items: list[JobRecord] = []
+        has_more = False
+        batch = max(limit + 1, 50 if status else limit + 1)
+        while True:
+            ids = self.redis.zrevrangebyscore(key, upper, "-inf", start=0, num=batch,
+                                              withscores=True)
+            if not ids:
+                break
+            pipe = self.redis.pipeline(transaction=False)
+            for member, _ in ids:
+                pipe.hgetall(self.prefix + "job:" + self._text(member))
+            for raw in pipe.execute():
+                job = self._record(raw)
+                if job is None or (status and job.status != status):
+                    continue
+                if len(items) == limit:
+                    has_more = True
+                    break
+                items.append(job)
+            if has_more or len(ids) < batch:
+                break
+            upper = f"({int(ids[-1][1])}"
+        next_cursor = encode_cursor(items[-1].seq) if has_more and items else None
+        return JobPage(items=tuple(items), next_cursor=next_cursor)
+
+    def stats(self) -> tuple[dict[str, int], dict[str, float]]:
+        pipe = self.redis.pipeline(transaction=False)
+        for status in JOB_STATUSES:
+            pipe.scard(self.prefix + "status:" + status)
+        pipe.hgetall(self.prefix + "counters")
+        *counts, counters = pipe.execute()
+        return (dict(zip(JOB_STATUSES, (int(c) for c in counts))),
+                {self._text(k): float(v) for k, v in counters.items()})
+
+
+def _connect(url: str) -> Redis:
+    return Redis.from_url(url, socket_timeout=10, socket_connect_timeout=5,
+                          health_check_interval=30)
+
+
+def _rq_job_id(namespace: str, job_id: str, attempt: int) -> str:
+    # RQ ids allow letters, digits, '_' and '-' only; the namespace goes first so that every
+    # RQ key of a namespace can be found by it.
+    return f"{namespace}-{job_id}-{attempt}"
+
+
+class RQJobQueue(JobQueue):
+    """Jobs in Redis, run by RQ workers (``frod worker``); see the module docstring."""
+
+    janitor_interval_s = 1.0
+
+    def __init__(self, settings: Settings) -> None:
+        super().__init__(settings)
+        self.namespace = settings.redis_namespace
+        self.redis: Any = None
+        self.jobs: _RedisJobs | None = None
+        self.rq_queue: Any = None
+        self._stop = threading.Event()
+        self._janitor: threading.Thread | None = None
+
+    def start(self) -> None:
+        self.redis = _connect(self.settings.redis_url)
+        self.jobs = _RedisJobs(self.redis, self.namespace)
+        self.rq_queue = Queue(self.namespace, connection=self.redis)
+        self._stop.clear()
+        self._janitor = threading.Thread(target=self._watch_leases, name="frod-rq-janitor",
+                                         daemon=True)
+        self._janitor.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._janitor is not None:
+            self._janitor.join(timeout=5)
+        if self.redis is not None:
+            self.redis.close()
+
+    # Jobs -------------------------------------------------------------------------------------
+    def _enqueue(self, job_id: str, attempt: int, engine: str) -> None:
+        self.rq_queue.enqueue_call(
+            func=perform_job,
+            args=(job_id, attempt, self.namespace, engine, self.settings.max_triangles,
+                  self.settings.job_timeout_s),
+            job_id=_rq_job_id(self.namespace, job_id, attempt),
+            timeout=int(self.settings.job_timeout_s) + RQ_TIMEOUT_MARGIN_S,
+            result_ttl=0, failure_ttl=24 * 3600, description=f"frod mesh job {job_id}")
+
+    def submit(self, document: Mapping[str, Any], engine: str, *, principal: str,
+               idempotency_key: str | None = None) -> SubmitOutcome:
+        fingerprint = fingerprint_request(document, engine)
+        job_id = new_job_id()
+        created, winner = self.jobs.submit(
+            job_id, principal, engine, fingerprint, idempotency_key,
+            json.dumps(document, allow_nan=False).encode("utf-8"))
+        if not created:
+            if self.jobs.fingerprint(winner) != fingerprint:
+                raise IdempotencyConflict(winner)
+            existing = self.jobs.get(winner)
+            if existing is None:
+                raise RuntimeError("idempotent job vanished while being replayed")
+            return SubmitOutcome(existing, created=False)
+        try:
+            self._enqueue(job_id, 1, engine)
+        except Exception as exc:
+            # A record no worker will ever see must not sit in the queue forever.
+            self.jobs.fail_queued(job_id, problem_body(
+                500, "job-start-failed", f"The job could not be queued ({type(exc).__name__}).",
+                title="Job could not start"))
+            raise
+        return SubmitOutcome(self.jobs.get(job_id), created=True)
+
+    def get(self, job_id: str, principal: str) -> JobRecord | None:
+        job = self.jobs.get(job_id)
+        return job if job is not None and job.principal == principal else None
+
+    def list_jobs(self, principal: str, *, limit: int, cursor: str | None = None,
+                  status: str | None = None) -> JobPage:
+        return self.jobs.page(principal, limit=limit, cursor=cursor, status=status)
+
+    def cancel(self, job_id: str, principal: str) -> JobRecord | None:
+        if self.jobs.cancel(job_id, principal) == "missing":
+            return None
+        return self.get(job_id, principal)
+
+    def delete(self, job_id: str, principal: str) -> bool:
+        outcome = self.jobs.delete(job_id, principal)
+        if outcome < 0:
+            job = self.jobs.get(job_id)
+            raise JobNotFinished(job.status if job else "unknown")
+        shutil.rmtree(self._cache_dir(job_id), ignore_errors=True)
+        return outcome == 1
+
+    def _read_result(self, job: JobRecord, name: str) -> bytes:
+        data = self.redis.get(job.result["files"][name]["key"])
+        if data is None:
+            raise ResultCorrupted(f"the {name} of job {job.id} is missing from Redis")
+        return data
+
+    def _cache_dir(self, job_id: str) -> Path:
+        return Path(self.settings.data_dir) / "rq-cache" / job_id
+
+    def stats(self) -> QueueStats:
+        by_status, counters = self.jobs.stats()
+        return QueueStats(
+            by_status=by_status,
+            finished_total={s: int(counters.get(f"finished:{s}", 0))
+                            for s in ("succeeded", "failed", "canceled")},
+            duration_buckets=tuple((le, int(counters.get(f"duration_le:{le!r}", 0)))
+                                   for le in DURATION_BUCKETS),
+            duration_count=int(counters.get("duration_count", 0)),
+            duration_sum=float(counters.get("duration_sum", 0.0)),
+            running_slots=self._worker_count())
+
+    def _worker_count(self) -> int:
+        try:
+            return len(Worker.all(queue=self.rq_queue))
+        except Exception:  # noqa: BLE001 - a metric, not worth an error page
+            return 0
+
+    def check_ready(self) -> dict[str, str]:
+        checks = {}
+        try:
+            self.redis.ping()
+            checks["redis"] = "ok"
+        except Exception as exc:  # noqa: BLE001 - readiness reports, it does not raise
+            checks["redis"] = f"unavailable: {type(exc).__name__}"
+        alive = self._janitor is not None and self._janitor.is_alive()
+        checks["janitor"] = "ok" if alive else "not running"
+        return checks
+
+    # Recovery ---------------------------------------------------------------------------------
+    def _watch_leases(self) -> None:
+        while not self._stop.wait(self.janitor_interval_s):
+            try:
+                self.recover_orphans()
+            except Exception:  # noqa: BLE001 - Redis may be briefly away; try again later
+                _log.exception("lease check failed")
+
+    def recover_orphans(self) -> None:
+        """Requeue (once) or fail running jobs whose worker stopped renewing their lease."""
+        for job_id in self.jobs.running_ids():
+            verdict = self.jobs.recover(job_id)
+            if verdict.startswith("requeued:"):
+                attempt = int(verdict.partition(":")[2])
+                job = self.jobs.get(job_id)
+                _log.warning("job %s lost its worker; it runs again", job_id)
+                if job is not None:
+                    self._enqueue(job_id, attempt, job.engine)
+            elif verdict == "failed":
+                _log.warning("job %s lost its worker twice; it failed", job_id)
+
+
+# ------------------------------------------------------------------------------------------------
+# Worker side
+# ------------------------------------------------------------------------------------------------
+def perform_job(job_id: str, attempt: int, namespace: str, engine: str,
+                max_triangles: int | None, timeout_s: float) -> str:
+    """Run one job inside an RQ work horse; returns the job's final status.
+
+    The horse claims the job (unless it was cancelled or already taken), copies its geometry
+    from Redis into a private temporary folder, supervises a job process there, streams its
+    progress to Redis and uploads the results. Nothing else is shared with the server.
+    """
+    settings = Settings()
+    current = get_current_job()
+    redis = current.connection if current is not None else _connect(settings.redis_url)
+    jobs = _RedisJobs(redis, namespace)
+    owner = f"{socket.gethostname()}:{os.getpid()}:{current.worker_name if current else '-'}"
+    if not jobs.start(job_id, attempt, owner):
+        return "skipped"
+    geometry = jobs.geometry(job_id)
+    with tempfile.TemporaryDirectory(prefix="frod-job-") as folder:
+        job_dir = Path(folder) / job_id
+        job_dir.mkdir()
+        (job_dir / "geometry.json").write_bytes(geometry or b"{}")
+        try:
+            # The horse is single threaded here, so plain fork is safe and instant.
+            process = JobProcess(multiprocessing.get_context("fork"), job_dir, engine=engine,
+                                 max_triangles=max_triangles, test_hook=settings.test_hook,
+                                 timeout_s=timeout_s)
+        except Exception as exc:  # noqa: BLE001 - the job fails, the worker carries on
+            _log.exception("could not start job %s", job_id)
+            jobs.finish(job_id, owner, attempt, "failed", progress={}, result=None,
+                        error=problem_body(500, "job-start-failed", f"The job process could "
+                                           f"not start ({type(exc).__name__}).",
+                                           title="Job could not start"))
+            return "failed"
+        try:
+            status = _supervise(process, jobs, job_id, owner, attempt, job_dir)
+        finally:
+            process.kill()
+            process.close()
+    return status
+
+
+def _supervise(process: JobProcess, jobs: _RedisJobs, job_id: str, owner: str, attempt: int,
+               job_dir: Path) -> str:
+    pending: dict[str, Any] | None = None
+    written_at = 0.0
+    cancel = False
+    while not process.done:
+        wait_any([process], [], TICK_S)
+        progress = process.poll()
+        if progress is not None:
+            pending = progress
+        now = time.monotonic()
+        send = pending if pending is not None and now - written_at >= PROGRESS_INTERVAL_S \
+            else None
+        state = jobs.renew(job_id, owner, attempt, send)
+        if send is not None:
+            pending, written_at = None, now
+        if state < 0:
+            _log.warning("job %s was taken over; stopping this run", job_id)
+            process.kill()
+            return "abandoned"
+        cancel = cancel or state == 1
+        process.enforce(cancel_requested=cancel, now=now)
+    outcome = process.outcome()
+    result = None
+    if outcome.status == "succeeded":
+        files = {}
+        for name, record in outcome.files.items():
+            key = f"{jobs.prefix}result:{job_id}:{attempt}:{name}"
+            jobs.redis.set(key, (job_dir / record["file"]).read_bytes())
+            files[name] = {**record, "key": key}
+        result = {"summary": outcome.summary, "files": files}
+    if not jobs.finish(job_id, owner, attempt, outcome.status, error=outcome.error,
+                       result=result, progress=outcome.progress):
+        for record in (result or {}).get("files", {}).values():
+            jobs.redis.delete(record["key"])
+        return "abandoned"
+    return outcome.status
+
+
+class _FrodWorker(Worker):
+    """An RQ worker without RQ's command channel.
+
+    Jobs are cancelled through their record, not RQ's stop-job command, and the channel's
+    listener thread would hold a warm shutdown (SIGTERM) up for a minute.
+    """
+
+    def subscribe(self) -> None:
+        self.pubsub_thread = None
+
+
+def run_rq_worker(settings: Settings, *, burst: bool = False, name: str | None = None) -> int:
+    """Serve the namespace's RQ queue until stopped (or, with ``burst``, until it is empty)."""
+    # Imported before any fork, so every work horse starts with the mesher loaded.
+    importlib.import_module("service.queue._runner")
+
+    redis = _connect(settings.redis_url)
+    queue = Queue(settings.redis_namespace, connection=redis)
+    worker = _FrodWorker([queue], connection=redis, name=name)
+    worker.work(burst=burst, logging_level="WARNING", with_scheduler=False)
+    return 0
