@@ -72,8 +72,9 @@ def triangle_mesh(geometry: Geometry, options: str = DEFAULT_TRIANGLE_OPTIONS,
         options += "Y"
     graph = geometry.boundary_graph()
     data = {
-        "vertices": np.asarray(graph.points, dtype=np.float64),
-        "segments": np.asarray(graph.segments, dtype=np.int32),
+        # copies: Triangle's wrapper wants writable buffers, the graph's arrays are frozen
+        "vertices": np.array(graph.points, dtype=np.float64),
+        "segments": np.array(graph.segments, dtype=np.int32),
         "segment_markers": (np.asarray(graph.segment_curve, dtype=np.int32) + 1).reshape(-1, 1),
     }
     holes = _hole_points(geometry)

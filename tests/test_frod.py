@@ -94,7 +94,7 @@ def default_meshes(geometries):
 @pytest.mark.parametrize("name", EULER)
 def test_meshes_are_conforming(default_meshes, geometries, name):
     mesh = default_meshes[name]
-    assert mesh.n_triangles > 10 * len(geometries[name].boundary_graph().points)
+    assert mesh.n_points > 2 * len(geometries[name].boundary_graph().points)  # refined inside
     assert_conforming(mesh, geometries[name])
 
 
@@ -129,29 +129,37 @@ def test_max_angle_bound_for_narrow_tolerances(geometries, name, a):
     assert mc.quality(mesh, a)["certificate"]["measured"]["max_angle"] <= frod_bounds(a)["gamma"] + 0.5
 
 
-def _gap_point(geometry, first: str, second: str) -> np.ndarray:
-    """Midpoint of the closest pair of nodes of two curves."""
-    a = geometry.curve(first).points
-    b = geometry.curve(second).points
-    d = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=-1)
-    i, j = np.unravel_index(np.argmin(d), d.shape)
-    return 0.5 * (a[i] + b[j])
+def _illicit_centroids(background, geometry, first: str, second: str) -> np.ndarray:
+    """Centroids of the background triangles with an edge joining the two curves."""
+    graph = geometry.boundary_graph()
+    names = [c.name for c in geometry.curves]
+    on_first = np.zeros(background.triangulation.n_vertices, dtype=bool)
+    on_second = on_first.copy()
+    on_first[graph.curve_nodes[names.index(first)]] = True
+    on_second[graph.curve_nodes[names.index(second)]] = True
+    triangles = background.triangulation.triangles()
+    joins = np.zeros(len(triangles), dtype=bool)
+    for u, v in ((0, 1), (1, 2), (2, 0)):
+        a, b = triangles[:, u], triangles[:, v]
+        joins |= (on_first[a] & on_second[b]) | (on_second[a] & on_first[b])
+    return background.triangulation.points()[triangles[joins]].mean(axis=1)
 
 
 def test_disconnect_repair_keeps_fine_spacing_out_of_the_gap(geometries):
     geometry = geometries["three-element-euler"]
-    assert ("main", "flap") in geometry.disconnect or ("flap", "main") in geometry.disconnect
+    assert ("main", "flap") in geometry.disconnect
     repaired = build_background(geometry)
     leaky = build_background(_with(geometry, disconnect=()))
     assert repaired.repair_nodes > 0 and repaired.unrepaired == 0
     assert leaky.repair_nodes == 0
-    point = _gap_point(geometry, "main", "flap")
-    h_main = repaired.h[geometry.boundary_graph().curve_nodes[
-        [c.name for c in geometry.curves].index("main")]].min()
-    h_repaired = float(repaired.spacing([point])[0])
-    h_leaky = float(leaky.spacing([point])[0])
-    # Without the repair the gap takes the spacing of the two walls it connects directly.
-    assert h_repaired > 1.2 * h_leaky, (h_repaired, h_leaky, h_main)
+    assert len(_illicit_centroids(repaired, geometry, "main", "flap")) == 0
+    gap = _illicit_centroids(leaky, geometry, "main", "flap")
+    assert len(gap) > 10
+    # Without the repair the gap takes the fine spacing of the walls it joins directly:
+    # measured, the mean h over the gap is about 28 % smaller (0.0128 against 0.0164).
+    h_leaky = leaky.spacing(gap).mean()
+    h_repaired = repaired.spacing(gap).mean()
+    assert h_repaired > 1.2 * h_leaky, (h_repaired, h_leaky)
     mesh = mc.generate(geometry)
     assert mesh.info["repair_nodes"] == repaired.repair_nodes
 

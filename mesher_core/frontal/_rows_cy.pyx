@@ -32,9 +32,14 @@ SPLIT_FACTOR = 2.0
 CLIP_MARGIN = 1.05
 #: Spacing searches among old nodes give up (and discard the node) past this many triangles.
 MAX_SEARCH = 4096
+#: A new node must also stay this share of its spacing radius a h away from boundary faces:
+#: a node that passes the node test but nearly touches a wall (thin trailing edges) would
+#: make a sliver with that wall face.
+BOUNDARY_CLEARANCE = 0.5
 
 CONSTANTS = {"GOOD_RATIO": GOOD_RATIO, "GOOD_SIZE": GOOD_SIZE, "SPLIT_FACTOR": SPLIT_FACTOR,
-             "CLIP_MARGIN": CLIP_MARGIN, "MAX_SEARCH": MAX_SEARCH}
+             "CLIP_MARGIN": CLIP_MARGIN, "MAX_SEARCH": MAX_SEARCH,
+             "BOUNDARY_CLEARANCE": BOUNDARY_CLEARANCE}
 
 cdef double C_GOOD_RATIO2 = GOOD_RATIO * GOOD_RATIO
 cdef double C_GOOD_SIZE = GOOD_SIZE
@@ -42,6 +47,7 @@ cdef double C_SPLIT = SPLIT_FACTOR
 cdef double C_CLIP = GOOD_RATIO * CLIP_MARGIN
 cdef double TWO_OVER_SQRT3 = 1.1547005383792515
 cdef int C_MAX_SEARCH = MAX_SEARCH
+cdef double C_CLEARANCE2 = BOUNDARY_CLEARANCE * BOUNDARY_CLEARANCE
 
 
 cdef inline int nxt(int i) noexcept nogil:
@@ -309,6 +315,20 @@ cdef class FrontalRows:
         py = my + alt * ny
         self.add_candidate(px, py, t, A, B)
 
+    cdef bint near_boundary_face(self, double px, double py, double r, int t) noexcept nogil:
+        cdef int k, a, b
+        for k in range(3):
+            if self.tri.tc[3 * t + k] == 0:
+                continue
+            a = self.tri.tv[3 * t + nxt(k)]
+            b = self.tri.tv[3 * t + prv(k)]
+            if a == INF or b == INF:
+                continue
+            if seg_dist2(px, py, self.tri.xy[2 * a], self.tri.xy[2 * a + 1], self.tri.xy[2 * b],
+                         self.tri.xy[2 * b + 1]) < C_CLEARANCE2 * r * r:
+                return True
+        return False
+
     cdef bint near_old_node(self, double px, double py, double r, int start, int skip_a,
                             int skip_b) noexcept nogil:
         """Is any mesh node other than skip_a, skip_b within r of P? Searches the triangles
@@ -327,6 +347,8 @@ cdef class FrontalRows:
             t = self.tri.stack[n_stack]
             count += 1
             if count > C_MAX_SEARCH:
+                return True
+            if self.near_boundary_face(px, py, r, t):
                 return True
             for k in range(3):
                 v = self.tri.tv[3 * t + k]
@@ -366,7 +388,7 @@ cdef class FrontalRows:
         R2 = (self.tri.xy[2 * a] - cx) ** 2 + (self.tri.xy[2 * a + 1] - cy) ** 2
         d = sqrt((px - cx) ** 2 + (py - cy) ** 2) + r
         if d * d <= R2:
-            return True
+            return not self.near_boundary_face(px, py, r, t)
         return not self.near_old_node(px, py, r, t, skip_a, skip_b)
 
     cdef inline long long cell_key_int(self, int level, long long ix, long long iy) noexcept nogil:
