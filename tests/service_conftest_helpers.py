@@ -8,8 +8,8 @@ Two roles:
   replaces ``mesher_core.generate``. It reads its script from the geometry's curve names, so one
   server can run normal, slow, stubborn and crashing jobs:
 
-  - a curve named ``slow_<tenths>`` makes the job report progress for that many tenths of a
-    second (polling ``should_cancel`` between rows) before meshing for real;
+  - a curve named ``slow_<tenths>`` makes the job report progress (stage ``scripted``) for that
+    many tenths of a second, polling ``should_cancel`` between rows, before meshing for real;
   - ``stubborn_<tenths>``: the same but never looks at ``should_cancel``;
   - ``pid``: the job writes its process id to ``$FROD_TEST_PID_DIR/<first curve name>``.
 
@@ -18,6 +18,7 @@ Only the standard library is imported at module level, since job processes load 
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import signal
@@ -86,7 +87,7 @@ def scripted_generate(geometry: Any, engine: str = "frod", *, progress=None, sho
                 if kind == "slow" and should_cancel is not None and should_cancel():
                     raise mesher_core.MeshingCancelled("cancelled by the test")
                 if progress is not None:
-                    progress(mesher_core.Progress("rows", rows=row + 1, nodes=10 * row,
+                    progress(mesher_core.Progress("scripted", rows=row + 1, nodes=10 * row,
                                                   triangles=20 * row))
                 time.sleep(0.1)
     return mesher_core.generate(geometry, engine, progress=progress, should_cancel=should_cancel,
@@ -96,8 +97,8 @@ def scripted_generate(geometry: Any, engine: str = "frod", *, progress=None, sho
 # ------------------------------------------------------------------------------------------------
 # Is the mesher there yet?
 # ------------------------------------------------------------------------------------------------
-def mesher_missing(engine: str = "triangle") -> str | None:
-    """Why the real mesher cannot serve these tests yet (None when it can)."""
+def _engine_problem(engine: str) -> str | None:
+    """Why ``engine`` cannot serve these tests (None when it can)."""
     import io
 
     import mesher_core
@@ -115,8 +116,24 @@ def mesher_missing(engine: str = "triangle") -> str | None:
             frame = frame.tb_next
         return f"mesher_core is still a stub ({frame.tb_frame.f_code.co_name})"
     except Exception as exc:  # noqa: BLE001 - any failure means "not usable yet"
-        return f"mesher_core {engine!r} engine fails: {type(exc).__name__}: {exc}"
+        return f"engine {engine!r} fails: {type(exc).__name__}: {exc}"
     return None
+
+
+@functools.lru_cache(maxsize=None)
+def engine_under_test() -> str | None:
+    """The engine the service tests mesh with: ``frod`` once it works, else ``triangle``."""
+    for engine in ("frod", "triangle"):
+        if _engine_problem(engine) is None:
+            return engine
+    return None
+
+
+def mesher_missing() -> str | None:
+    """Why no engine of the real mesher can serve these tests yet (None when one can)."""
+    if engine_under_test() is not None:
+        return None
+    return "; ".join(f"{e}: {_engine_problem(e)}" for e in ("frod", "triangle"))
 
 
 # ------------------------------------------------------------------------------------------------
@@ -245,10 +262,10 @@ def parent_pid(pid: int) -> int:
         return int(handle.read().rpartition(")")[2].split()[1])
 
 
-def submit(client: Any, geometry: dict[str, Any], engine: str = "triangle",
+def submit(client: Any, geometry: dict[str, Any], engine: str | None = None,
            **headers: str) -> Any:
-    """POST a geometry; returns the response."""
-    return client.post("/v1/mesh-jobs", params={"engine": engine},
+    """POST a geometry (meshed with :func:`engine_under_test` unless ``engine`` says otherwise)."""
+    return client.post("/v1/mesh-jobs", params={"engine": engine or engine_under_test()},
                        content=json.dumps(geometry),
                        headers={"Content-Type": "application/json", **headers})
 

@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 
 from service_conftest_helpers import (ServiceProcess, mesher_missing, read_events,
-                                      shared_geometries, square_geometry, submit, wait_finished)
+                                      shared_geometries, square_geometry, submit,
+                                      engine_under_test, wait_finished)
 
 pytestmark = pytest.mark.skipif(bool(mesher_missing()), reason=str(mesher_missing()))
 
@@ -110,7 +111,7 @@ def test_health_readiness_and_metrics(client):
 @pytest.mark.parametrize("name", sorted(GEOMETRIES))
 def test_shared_geometry_meshes_streams_and_downloads(name, client, gmsh_session, tmp_path):
     geometry = GEOMETRIES[name]
-    response = submit(client, geometry, "triangle")
+    response = submit(client, geometry)
     assert response.status_code == 202, response.text
     job = response.json()
     assert response.headers["location"] == f"/v1/mesh-jobs/{job['id']}"
@@ -231,7 +232,7 @@ def test_unknown_jobs_routes_and_methods_are_problems(client):
 
 
 def test_job_resource_etag_and_conditional_get(client):
-    job = submit(client, square_geometry(), "triangle", Prefer="wait=20").json()
+    job = submit(client, square_geometry(), Prefer="wait=20").json()
     first = client.get(job["links"]["self"])
     assert first.status_code == 200 and first.headers["etag"]
     again = client.get(job["links"]["self"], headers={"If-None-Match": first.headers["etag"]})
@@ -241,38 +242,39 @@ def test_job_resource_etag_and_conditional_get(client):
 
 
 def test_prefer_wait_returns_the_finished_job(client):
-    response = submit(client, square_geometry(), "triangle", Prefer="wait=20")
+    response = submit(client, square_geometry(), Prefer="wait=20")
     assert response.status_code == 201, response.text
     assert response.headers["preference-applied"] == "wait=20"
     assert response.json()["status"] == "succeeded"
     assert response.headers["location"].endswith(response.json()["id"])
     # Longer waits than the server allows are cut to its limit, and it says so.
-    response = submit(client, square_geometry(), "triangle", Prefer="respond-async, wait=600")
+    response = submit(client, square_geometry(), Prefer="respond-async, wait=600")
     assert response.headers["preference-applied"] == "wait=60"
 
 
 def test_idempotency_key_replays_the_first_job(client):
     geometry = square_geometry()
-    first = submit(client, geometry, "triangle", **{"Idempotency-Key": "abc-123"})
+    first = submit(client, geometry, **{"Idempotency-Key": "abc-123"})
     assert first.status_code == 202
     # Same request, reformatted JSON: still the same request.
-    again = client.post("/v1/mesh-jobs", params={"engine": "triangle"},
+    again = client.post("/v1/mesh-jobs", params={"engine": engine_under_test()},
                         content=json.dumps(geometry, indent=3),
                         headers={"Content-Type": "application/json",
                                  "Idempotency-Key": "abc-123"})
     assert again.status_code == 200
     assert again.json()["id"] == first.json()["id"]
     assert again.headers["idempotent-replayed"] == "true"
-    other = submit(client, square_geometry(step=0.5), "triangle",
+    other = submit(client, square_geometry(step=0.5),
                    **{"Idempotency-Key": "abc-123"})
     body = _assert_problem(other, 422, "idempotency-key-reused")
     assert body["job"] == f"/v1/mesh-jobs/{first.json()['id']}"
-    other_engine = submit(client, geometry, "frod", **{"Idempotency-Key": "abc-123"})
+    other = "triangle" if engine_under_test() == "frod" else "frod"
+    other_engine = submit(client, geometry, other, **{"Idempotency-Key": "abc-123"})
     _assert_problem(other_engine, 422, "idempotency-key-reused")
 
 
 def test_download_negotiation_and_errors(client):
-    job = submit(client, square_geometry(), "triangle", Prefer="wait=20").json()
+    job = submit(client, square_geometry(), Prefer="wait=20").json()
     mesh_link = f"/v1/mesh-jobs/{job['id']}/mesh"
     default = client.get(mesh_link)
     assert default.status_code == 200
@@ -290,7 +292,7 @@ def test_download_negotiation_and_errors(client):
 
 
 def test_listing_is_paginated_newest_first(client):
-    ids = [submit(client, square_geometry(), "triangle").json()["id"] for _ in range(3)]
+    ids = [submit(client, square_geometry()).json()["id"] for _ in range(3)]
     page = client.get("/v1/mesh-jobs", params={"limit": 2})
     assert page.status_code == 200
     body = page.json()
@@ -309,7 +311,7 @@ def test_listing_is_paginated_newest_first(client):
 
 
 def test_delete_finished_job_removes_it_and_its_files(client, server):
-    job = submit(client, square_geometry(), "triangle", Prefer="wait=20").json()
+    job = submit(client, square_geometry(), Prefer="wait=20").json()
     assert client.get(job["links"]["mesh"]["vtk"]).status_code == 200
     folder = server.data_dir / "jobs" / job["id"]
     assert (folder / "mesh.npz").exists()
@@ -328,7 +330,7 @@ def test_metrics_count_finished_jobs(client):
         raise AssertionError("no finished counter")
 
     before = succeeded_total()
-    submit(client, square_geometry(), "triangle", Prefer="wait=20")
+    submit(client, square_geometry(), Prefer="wait=20")
     deadline = time.monotonic() + 5
     while succeeded_total() < before + 1 and time.monotonic() < deadline:
         time.sleep(0.05)
@@ -336,7 +338,7 @@ def test_metrics_count_finished_jobs(client):
 
 
 def test_a_damaged_result_is_refused_not_served(client, server):
-    job = submit(client, square_geometry(), "triangle", Prefer="wait=20").json()
+    job = submit(client, square_geometry(), Prefer="wait=20").json()
     stored = server.data_dir / "jobs" / job["id"] / "mesh.npz"
     data = bytearray(stored.read_bytes())
     data[len(data) // 2] ^= 0xFF

@@ -51,7 +51,8 @@ def test_events_report_progress_while_running_and_end_with_the_job(client):
     events = list(read_events(client, job["links"]["events"]))
     kinds = [event for event, _, _ in events]
     assert kinds[0] == "status" and kinds[-1] == "status"
-    rows = [data["rows"] for event, data, _ in events if event == "progress"]
+    rows = [data["rows"] for event, data, _ in events
+            if event == "progress" and data["stage"] == "scripted"]
     assert len(rows) >= 2, events
     assert rows == sorted(rows) and rows[-1] > rows[0]
     statuses = [data["status"] for event, data, _ in events if event == "status"]

@@ -93,7 +93,7 @@ def client(server):
 
 def test_results_travel_through_redis_only(client, server, namespace):
     geometry = shared_geometries()["naca0012-euler"]
-    job = submit(client, geometry, "triangle").json()
+    job = submit(client, geometry).json()
     events = list(read_events(client, job["links"]["events"]))
     assert events[-1][1]["status"] == "succeeded", events[-1]
     done = client.get(job["links"]["self"]).json()
