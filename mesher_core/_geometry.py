@@ -21,7 +21,7 @@ import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Union
+from typing import Any
 
 import numpy as np
 
@@ -55,14 +55,18 @@ _NAME_PATTERN = re.compile(r"[A-Za-z_][A-Za-z0-9_.-]*")
 _TOP_FIELDS = ("format", "curves", "layers", "disconnect", "tolerance")
 _CURVE_FIELDS = ("name", "kind", "closed", "points")
 _LAYER_FIELDS = ("thickness", "max_aspect_ratio", "law")
-_LOOP_KINDS = ("wall", "farfield", "boundary")
 
-GeometrySource = Union[str, bytes, bytearray, memoryview, os.PathLike, Mapping]
+GeometrySource = str | bytes | bytearray | memoryview | os.PathLike | Mapping
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:
     array.setflags(write=False)
     return array
+
+
+def _cyclic_next(items: np.ndarray) -> np.ndarray:
+    """``items`` shifted by one along the first axis, the first item moving last."""
+    return np.concatenate((items[1:], items[:1]))
 
 
 # --------------------------------------------------------------------------------------------
@@ -141,7 +145,7 @@ class BoundaryGraph:
     points: np.ndarray
     segments: np.ndarray
     segment_curve: np.ndarray
-    curve_nodes: tuple
+    curve_nodes: tuple[np.ndarray, ...]
     loop_segment: np.ndarray
 
 
@@ -165,8 +169,8 @@ class Loop:
         outside odd-depth ones.
     """
 
-    curves: tuple
-    flipped: tuple
+    curves: tuple[int, ...]
+    flipped: tuple[bool, ...]
     nodes: np.ndarray
     signed_area: float
     depth: int
@@ -196,9 +200,9 @@ class Geometry:
     They assume a valid geometry: construct instances through :func:`load_geometry`.
     """
 
-    curves: tuple
+    curves: tuple[Curve, ...]
     layers: Layers | None = None
-    disconnect: tuple = ()
+    disconnect: tuple[tuple[str, str], ...] = ()
     tolerance: float = DEFAULT_TOLERANCE
 
     def curve(self, name: str) -> Curve:
@@ -618,7 +622,7 @@ def _diagnose_point(point: Any, where: tuple, index: int, name: str) -> None:
 
 
 def _check_segment_lengths(points: np.ndarray, closed: bool, where: tuple, name: str) -> None:
-    following = np.roll(points, -1, axis=0) if closed else points[1:]
+    following = _cyclic_next(points) if closed else points[1:]
     leading = points if closed else points[:-1]
     repeats = np.flatnonzero(np.all(leading == following, axis=1))
     if repeats.size:
@@ -644,7 +648,7 @@ def _build_boundary_graph(curves: Sequence[Curve]) -> BoundaryGraph:
     segments, segment_curve, curve_nodes = [], [], []
     for index, curve in enumerate(curves):
         nodes = node_of_point[offsets[index]:offsets[index + 1]]
-        following = np.roll(nodes, -1) if curve.closed else nodes[1:]
+        following = _cyclic_next(nodes) if curve.closed else nodes[1:]
         segments.append(np.column_stack((nodes[:curve.n_segments], following)))
         segment_curve.append(np.full(curve.n_segments, index, dtype=np.int64))
         curve_nodes.append(_read_only(nodes.copy()))
@@ -746,7 +750,7 @@ def _nest_loops(graph: BoundaryGraph, chained: list[tuple]) -> tuple[Loop, ...]:
 def _count_enclosing_loops(points: np.ndarray, loop_nodes: Sequence[np.ndarray],
                            queries: np.ndarray, left_out: np.ndarray) -> np.ndarray:
     """For each query point, how many loops (but the one ``left_out``, or -1) contain it."""
-    segments = np.concatenate([np.column_stack((n, np.roll(n, -1))) for n in loop_nodes])
+    segments = np.concatenate([np.column_stack((n, _cyclic_next(n))) for n in loop_nodes])
     offsets = np.concatenate(([0], np.cumsum([len(n) for n in loop_nodes]))).astype(np.int64)
     boxes = np.array([np.concatenate((points[n].min(axis=0), points[n].max(axis=0)))
                       for n in loop_nodes])
@@ -759,7 +763,7 @@ def _signed_area(polygon: np.ndarray) -> float:
     # Shoelace relative to the first vertex, to limit cancellation far from the origin.
     relative = polygon - polygon[0]
     x, y = relative[:, 0], relative[:, 1]
-    return 0.5 * math.fsum(x * np.roll(y, -1) - np.roll(x, -1) * y)
+    return 0.5 * math.fsum(x * _cyclic_next(y) - _cyclic_next(x) * y)
 
 
 def _check_topology(geometry: Geometry) -> None:

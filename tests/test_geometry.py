@@ -290,6 +290,17 @@ def test_islands_inside_holes_count_as_fluid() -> None:
     assert loops[1].signed_area == pytest.approx(-36.0)
 
 
+def test_many_holes_nest_at_depth_one() -> None:
+    curves = [{"name": "outer", "kind": "farfield", "points": box(0, 0, 300, 300)}]
+    for i, j in itertools.product(range(30), range(30)):
+        curves.append({"name": f"hole_{i}_{j}", "kind": "wall",
+                       "points": box(10 * i + 1, 10 * j + 1, 10 * i + 6, 10 * j + 6)})
+    geometry = load_geometry({"format": FORMAT, "curves": curves})
+    depths = geometry.nesting_depth()
+    assert depths.pop("outer") == 0 and set(depths.values()) == {1}
+    assert geometry.fluid_area() == pytest.approx(300 ** 2 - 900 * 25)
+
+
 # --------------------------------------------------------------------------------------------
 # One test per rule of the format
 # --------------------------------------------------------------------------------------------
@@ -629,10 +640,15 @@ def _naive_segments_meet(p, q, r, s) -> bool:
     d3, d4 = _naive_orientation(p, q, r), _naive_orientation(p, q, s)
     if d1 * d2 < 0 and d3 * d4 < 0:
         return True
+
     def on(a, b, c, d):  # c collinear with a-b per the rounded test, and within its box
         return d == 0 and min(a[0], b[0]) <= c[0] <= max(a[0], b[0]) \
             and min(a[1], b[1]) <= c[1] <= max(a[1], b[1])
     return on(r, s, p, d1) or on(r, s, q, d2) or on(p, q, r, d3) or on(p, q, s, d4)
+
+
+def _closed_segments(points: list) -> list:
+    return list(zip(points, points[1:] + points[:1]))
 
 
 def _exactly_collinear_triple_that_rounding_misses():
@@ -666,29 +682,23 @@ def test_vertex_exactly_on_a_segment_is_found_where_rounding_hides_it() -> None:
     a, b, p, naive = _exactly_collinear_triple_that_rounding_misses()
     assert orient2d_py(*a, *b, *p) == 0.0
     # Build the flap on the side where the rounded test puts p, the main body on the other.
-    side = np.array([-3.0, 1.0]) if naive > 0 else np.array([3.0, -1.0])
+    side = np.array([-3.0, 1.0]) if naive > 0 else np.array([3.0, -1.0])  # normal to y = 3 x
     along = np.array([1.0, 3.0])
-    p_ = np.array(p)
-    flap = [list(p), list(p_ + 0.5 * along + side), list(p_ - 0.5 * along + side)]
-    middle = (np.array(a) + np.array(b)) / 2
-    main = [list(a), list(middle - 100 * side), list(b)]
-    if _naive_orientation(main[0], main[1], main[2]) < 0:
-        main = main[::-1]
+    flap = [list(p), (p + 0.5 * along + side).tolist(), (p - 0.5 * along + side).tolist()]
+    main = [list(a), ((np.add(a, b) / 2) - 100 * side).tolist(), list(b)]
     document = {"format": FORMAT, "curves": [
         {"name": "farfield", "kind": "farfield", "points": box(-1e4, -1e4, 1e4, 1e4)},
         {"name": "main", "kind": "wall", "points": main},
-        {"name": "flap", "kind": "wall", "points": flap[::-1] if naive < 0 else flap},
+        {"name": "flap", "kind": "wall", "points": flap},
     ]}
-    segments = lambda pts: list(zip(pts, pts[1:] + pts[:1]))  # noqa: E731
     assert not any(_naive_segments_meet(*s, *t)
-                   for s in segments(flap) for t in segments(main))
+                   for s in _closed_segments(flap) for t in _closed_segments(main))
     with pytest.raises(GeometryError) as caught:
         load_geometry(document)
     assert caught.value.curve == "flap"
     assert "touches curve 'main'" in caught.value.detail
     # Moving p off the line by one ulp, away from the main body, makes the geometry valid.
-    flap[0] = [p[0], np.nextafter(p[1], math.inf if side[1] > 0 else -math.inf)]
-    document["curves"][2]["points"] = flap[::-1] if naive < 0 else flap
+    flap[0] = [p[0], float(np.nextafter(p[1], math.inf if side[1] > 0 else -math.inf))]
     assert load_geometry(document).fluid_area() > 0
 
 
@@ -821,23 +831,27 @@ def test_random_polygons_with_holes_load(document: Document) -> None:
 @POLYGON_SETTINGS
 @given(polygon_with_holes().filter(lambda d: len(d["curves"]) > 1), st.data())
 def test_moving_one_vertex_across_a_boundary_is_rejected(document: Document, data) -> None:
-    hole = document["curves"][1]["points"]
+    curves = document["curves"]
+    hole = curves[1]["points"]
     if data.draw(st.booleans(), label="move a hole vertex out"):
+        moved = "hole0"
         k = data.draw(st.integers(0, len(hole) - 1), label="vertex")
         x, y = hole[k]
         length = math.hypot(x, y)
         hole[k] = [2 * x / length, 2 * y / length]  # beyond the outer polygon's reach
     else:
-        outer = document["curves"][0]["points"]
+        moved = "outer"
+        outer = curves[0]["points"]
         k = data.draw(st.integers(0, len(outer) - 1), label="vertex")
-        outer[k] = list(np.mean(hole, axis=0))  # into the hole
+        outer[k] = [0.0, 0.0] if len(curves) == 2 else [-0.12, 0.0]  # hole0's centre
     with pytest.raises(GeometryError) as caught:
         load_geometry(document)
     error = caught.value
-    assert error.curve in {"outer", "hole0"}
+    # Only the moved vertex's two segments changed, so every offending pair involves them.
+    assert f"curve {moved!r}" in error.detail
     assert any(verb in error.detail for verb in ("crosses", "touches", "overlaps"))
-    assert error.pointer == f"/curves/{[c['name'] for c in document['curves']].index(error.curve)}" \
-                            f"/points/{error.point}"
+    names = [c["name"] for c in curves]
+    assert error.pointer == f"/curves/{names.index(error.curve)}/points/{error.point}"
 
 
 # --------------------------------------------------------------------------------------------
