@@ -406,7 +406,8 @@ def print_profile(geometry: mesher_core.Geometry, seed: int, lines: int = 18) ->
     profiler.disable()
     text = io.StringIO()
     pstats.Stats(profiler, stream=text).sort_stats("tottime").print_stats(lines)
-    print("\ncProfile of one FroD run of the large case (Python level, by own time):")
+    print("\ncProfile of one FroD run of the large case (Python level, by own time; the compiled"
+          "\nFrontalRows.row is invisible to cProfile, so its time is frod_mesh's own time):")
     print("\n".join(line for line in text.getvalue().splitlines() if line.strip()))
 
 
