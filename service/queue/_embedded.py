@@ -75,6 +75,9 @@ class _Supervisor:
     lease_renew_s = 1.0
     cancel_grace_s = 0.4
     progress_interval_s = 0.2
+    claim_interval_s = 1.0
+    #: The default download is written by the job process (in parallel, off the server's GIL).
+    ready_formats = ("msh41",)
 
     def __init__(self, queue: "EmbeddedJobQueue") -> None:
         self.queue = queue
@@ -94,6 +97,8 @@ class _Supervisor:
         self._thread = threading.Thread(target=self._run, name="frod-supervisor", daemon=True)
         self._last_lease = 0.0
         self._last_recovery = 0.0
+        self._last_claim = 0.0
+        self._woken = True
         self.warmed_up = False
 
     # Thread control ---------------------------------------------------------------------------
@@ -148,7 +153,7 @@ class _Supervisor:
                      self.tick_s)
             try:
                 while os.read(self._wake_r, 4096):
-                    pass
+                    self._woken = True
             except BlockingIOError:
                 pass
         self.store.close()
@@ -156,6 +161,7 @@ class _Supervisor:
     # One round of supervision -----------------------------------------------------------------
     def _tick(self) -> None:
         now = time.monotonic()
+        finished = False
         cancels = set()
         if self.running:
             cancels = {job_id for job_id, attempt, cancel in self.store.owned_running(self.owner)
@@ -168,6 +174,7 @@ class _Supervisor:
             job.process.enforce(cancel_requested=job.job_id in cancels, now=now)
             if job.process.done:
                 self._conclude(job)
+                finished = True
             elif job.pending_progress is not None and \
                     now - job.progress_written_at >= self.progress_interval_s:
                 self.store.update_progress(job.job_id, self.owner, job.attempt,
@@ -180,7 +187,13 @@ class _Supervisor:
                 self.store.renew_leases(self.owner, self.lease_s)
         if now - self._last_recovery >= self.lease_renew_s:
             self._recover()
-        self._start_claimed()
+        # Look for queued jobs when told of one (a submission here), when a slot freed up, or
+        # now and then for submissions to other server processes sharing the store.
+        if len(self.running) < self.settings.max_concurrent_jobs and (
+                self._woken or finished or now - self._last_claim >= self.claim_interval_s):
+            self._woken = False
+            self._last_claim = now
+            self._start_claimed()
 
     def _recover(self) -> None:
         self._last_recovery = time.monotonic()
@@ -210,7 +223,8 @@ class _Supervisor:
                                      max_triangles=self.settings.max_triangles,
                                      test_hook=self.settings.test_hook,
                                      timeout_s=self.settings.job_timeout_s,
-                                     cancel_grace_s=self.cancel_grace_s)
+                                     cancel_grace_s=self.cancel_grace_s,
+                                     ready_formats=self.ready_formats)
             except Exception as exc:  # noqa: BLE001 - a job that cannot start fails, not us
                 _log.exception("could not start job %s", job_id)
                 self.store.finish(job_id, "failed", owner=self.owner, attempt=attempt,

@@ -24,7 +24,7 @@ from mesher_core import Mesh, Progress
 
 from ..problems import problem_body
 from ._base import write_atomically
-from ._results import pack_mesh
+from ._results import pack_mesh, unpack_mesh
 
 __all__ = ["GenerateFunction", "execute_job", "job_process_main", "load_test_hook",
            "mesher_problem", "run_mesh_job", "warm_up"]
@@ -175,7 +175,8 @@ class _Throttle:
 
 
 def job_process_main(job_dir: str, engine: str, max_triangles: int | None,
-                     test_hook: str | None, control: Any, reports: Any) -> None:
+                     test_hook: str | None, control: Any, reports: Any,
+                     ready_formats: tuple[str, ...] = ()) -> None:
     """Entry point of an embedded job process.
 
     Parameters
@@ -190,6 +191,9 @@ def job_process_main(job_dir: str, engine: str, max_triangles: int | None,
     reports : multiprocessing.connection.Connection
         Write end to the supervisor: ``("progress", dict)`` messages, then one
         ``(status, details)`` message with status ``succeeded``, ``failed`` or ``canceled``.
+    ready_formats : tuple of str
+        Download formats to write at once into ``formats/`` (where the server caches them),
+        so the most requested one costs the server nothing when it is asked for.
     """
     logging.basicConfig(stream=sys.stderr, level=logging.INFO)
     cancel = threading.Event()
@@ -224,5 +228,11 @@ def job_process_main(job_dir: str, engine: str, max_triangles: int | None,
             checksum = write_atomically(folder / file_name, data)
             records[name] = {"file": file_name, "sha256": checksum, "bytes": len(data)}
         details["files"] = records
+        if ready_formats:
+            mesh = unpack_mesh(files["mesh"])
+            (folder / "formats").mkdir(exist_ok=True)
+            for fmt in ready_formats:
+                # write_mesh to a path replaces the file atomically.
+                mesher_core.write_mesh(mesh, folder / "formats" / f"mesh.{fmt}", fmt)
     reports.send((status, details))
     reports.close()
