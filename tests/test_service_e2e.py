@@ -212,9 +212,10 @@ def test_wrong_media_type_and_malformed_json(client):
     response = client.post("/v1/mesh-jobs", content=b"<xml/>",
                            headers={"Content-Type": "application/xml"})
     _assert_problem(response, 415, "unsupported-media-type")
-    response = client.post("/v1/mesh-jobs", content=b"{not json",
-                           headers={"Content-Type": "application/json"})
-    _assert_problem(response, 400, "malformed-json")
+    for bad in (b"{not json", b'{"format": NaN}', b"[" * 20_000):
+        response = client.post("/v1/mesh-jobs", content=bad,
+                               headers={"Content-Type": "application/json"})
+        _assert_problem(response, 400, "malformed-json")
     response = submit(client, square_geometry(), engine="gmsh")
     body = _assert_problem(response, 422, "request-invalid")
     assert body["errors"][0]["in"] == "query" and body["errors"][0]["name"] == "engine"

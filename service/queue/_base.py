@@ -353,8 +353,8 @@ class JobQueue(abc.ABC):
 
         Yields the job each time its version changes (first at once when it is newer than
         ``since_version``), and None when ``heartbeat_s`` passed without a change so the
-        caller can keep its connection alive. Ends after yielding a finished job, or after
-        yielding None when the job was deleted.
+        caller can keep its connection alive. Ends after yielding a finished job, or as soon
+        as the job no longer exists (deleted).
         """
         version = since_version
         while True:

@@ -79,6 +79,11 @@ def _parse_wait(prefer: str | None) -> float | None:
     return None
 
 
+def _reject_constant(name: str) -> float:
+    # Python's json module takes NaN and Infinity; JSON (RFC 8259) does not.
+    raise ValueError(f"{name} is not a JSON value")
+
+
 def _count_points(document: dict[str, Any]) -> int:
     curves = document.get("curves")
     if not isinstance(curves, list):
@@ -143,9 +148,10 @@ async def submit_mesh_job(
                       "visible ASCII characters.", title="Invalid Idempotency-Key")
     body = await request.body()
     try:
-        document = json.loads(body)
-    except (UnicodeDecodeError, ValueError) as exc:
-        raise Problem(400, "malformed-json", f"The body is not valid JSON: {exc}.",
+        document = json.loads(body, parse_constant=_reject_constant)
+    except (UnicodeDecodeError, ValueError, RecursionError) as exc:
+        reason = "it nests too deeply" if isinstance(exc, RecursionError) else str(exc)
+        raise Problem(400, "malformed-json", f"The body is not valid JSON: {reason}.",
                       title="Malformed JSON") from exc
     if not isinstance(document, dict):
         raise Problem(422, "geometry-invalid", "The body must be a JSON object, a "
@@ -356,7 +362,8 @@ def _sse(event: str, data: Any, event_id: int | None = None) -> str:
 @router.get("/{job_id}/events", summary="Follow a job (Server-Sent Events)",
             responses={200: {"description": "`text/event-stream`: a `status` event with the "
                              "job at each change of status, `progress` events in between. The "
-                             "stream ends after the job ends.",
+                             "stream ends after the job ends (or with a `deleted` event if "
+                             "the job is deleted meanwhile).",
                              "content": {"text/event-stream": {"schema": {"type": "string"}}}},
                        204: {"description": "The job ended before the event in Last-Event-ID "
                              "(tells an EventSource to stop reconnecting)."},
@@ -377,15 +384,20 @@ async def job_events(
     async def stream() -> AsyncIterator[str]:
         yield "retry: 1000\n\n"
         status = None
+        last: JobRecord | None = None
         async for current in queue.events(job_id, principal, since_version=since):
             if current is None:
                 yield ": keep-alive\n\n"
                 continue
+            last = current
             if current.status != status:
                 status = current.status
                 yield _sse("status", _job_json(current), current.version)
             else:
                 yield _sse("progress", dict(current.progress), current.version)
+        if last is None or not last.terminal:
+            # The stream ended because the job was deleted under it: say so.
+            yield _sse("deleted", {"id": job_id})
 
     return StreamingResponse(stream(), media_type="text/event-stream",
                              headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
