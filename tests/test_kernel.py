@@ -31,17 +31,6 @@ OUTSIDE_FLAG = 4
 KERNEL_SETTINGS = settings(max_examples=200, deadline=None,
                            suppress_health_check=[HealthCheck.too_slow])
 
-# Kernel bugs found by these tests. Each has its minimal input in a deterministic test (named in
-# the reason) whose docstring says what goes wrong. The markers are strict: once the kernel is
-# fixed, the tests pass, are reported as XPASS failures, and the marker must go.
-SEGMENT_WALK_BUG = ("kernel bug: insert_segment leaves triangles through the wrong edge, segments "
-                    "crossing 2+ edges get 'stuck' (test_segment_crossing_several_edges_...)")
-HULL_TOUCH_BUG = ("kernel bug: a segment through collinear hull vertices is 'stuck', not "
-                  "'touches' (test_segment_along_collinear_hull_vertices_touches)")
-HOLE_BOUNDARY_BUG = ("kernel bug: a point on a hole's boundary segment gives -2, not -3 "
-                     "(test_point_on_a_hole_boundary_is_on_constraint)")
-REMOVAL_BUG = ("kernel bug: remove_point leaves non-Delaunay edges "
-               "(test_removal_restores_delaunay)")
 
 
 # ============================================================================ exact geometry
@@ -562,7 +551,6 @@ def assert_constrained_delaunay_domain(tr: Triangulation, domain: Domain,
     assert_locally_delaunay(exact, everything, constrained)
 
 
-@pytest.mark.xfail(strict=True, reason=SEGMENT_WALK_BUG)
 @KERNEL_SETTINGS
 @given(domain=domains())
 def test_polygon_with_holes_is_a_constrained_delaunay_triangulation(domain: Domain) -> None:
@@ -609,7 +597,6 @@ def test_segment_through_a_vertex_is_reported() -> None:
     assert info.value.other == ids[1]
 
 
-@pytest.mark.xfail(strict=True, reason=SEGMENT_WALK_BUG)
 def test_segment_crossing_several_edges_is_recovered() -> None:
     """Segment 0-1 along y = 0 crosses the zig-zag of Delaunay edges between the others.
 
@@ -625,7 +612,6 @@ def test_segment_crossing_several_edges_is_recovered() -> None:
     assert_locally_delaunay(ExactPoints(tr.points()), tr.triangles(), tr.constrained_edges())
 
 
-@pytest.mark.xfail(strict=True, reason=HULL_TOUCH_BUG)
 def test_segment_along_collinear_hull_vertices_touches() -> None:
     """Segment 0-2 runs along the hull through vertex 1.
 
@@ -671,7 +657,6 @@ def crossing_pair(draw: st.DrawFn) -> np.ndarray:
     return as_points(np.concatenate([[(0, 0), b, c, d], strays]))
 
 
-@pytest.mark.xfail(strict=True, reason=SEGMENT_WALK_BUG)
 @KERNEL_SETTINGS
 @given(pts=crossing_pair())
 def test_crossing_segments_raise_crosses(pts: np.ndarray) -> None:
@@ -690,7 +675,6 @@ def test_crossing_segments_raise_crosses(pts: np.ndarray) -> None:
     assert tr.check()
 
 
-@pytest.mark.xfail(strict=True, reason=HULL_TOUCH_BUG + "; and " + SEGMENT_WALK_BUG)
 @KERNEL_SETTINGS
 @given(seed=seeds, step=st.tuples(st.integers(-6, 6), st.integers(-6, 6)),
        k=st.integers(2, 6))
@@ -733,7 +717,6 @@ def insert_probes(tr: Triangulation, probes: np.ndarray) -> list[int]:
     return [v for v in results if v >= 0]
 
 
-@pytest.mark.xfail(strict=True, reason=SEGMENT_WALK_BUG)
 @KERNEL_SETTINGS
 @given(case=domain_and_probes())
 def test_insert_point_after_classify(case: tuple[Domain, np.ndarray]) -> None:
@@ -776,7 +759,6 @@ def test_point_on_the_outer_boundary_is_on_constraint() -> None:
     assert tr.insert_point(0.0, 3.5) == ON_CONSTRAINT
 
 
-@pytest.mark.xfail(strict=True, reason=HOLE_BOUNDARY_BUG)
 def test_point_on_a_hole_boundary_is_on_constraint() -> None:
     """(3, 2) is the midpoint of the hole's edge (3, 1)-(3, 3).
 
@@ -798,7 +780,6 @@ def test_duplicate_and_outside_points() -> None:
     assert tr.insert_point(0.5, 2.0) == INSERTED_DUPLICATE
 
 
-@pytest.mark.xfail(strict=True, reason=SEGMENT_WALK_BUG + "; and " + REMOVAL_BUG)
 @KERNEL_SETTINGS
 @given(case=domain_and_probes(), seed=seeds)
 def test_remove_inserted_points(case: tuple[Domain, np.ndarray], seed: int) -> None:
@@ -816,7 +797,6 @@ def test_remove_inserted_points(case: tuple[Domain, np.ndarray], seed: int) -> N
     assert_constrained_delaunay_domain(tr, domain, ids)
 
 
-@pytest.mark.xfail(strict=True, reason=REMOVAL_BUG)
 def test_removal_restores_delaunay() -> None:
     """Removing interior vertex 4 (2, 6) must leave the Delaunay triangulation of the rest.
 
@@ -861,7 +841,6 @@ def strictly_inside_any(exact: ExactPoints, triangles: np.ndarray,
     return inside
 
 
-@pytest.mark.xfail(strict=True, reason=SEGMENT_WALK_BUG)
 @KERNEL_SETTINGS
 @given(case=domain_and_probes(), seed=seeds)
 def test_protected_triangles_survive_insertions_and_removals(case: tuple[Domain, np.ndarray],

@@ -350,10 +350,7 @@ cdef class Triangulation:
         t = self.locate(x, y, start)
         if self.dup_vertex >= 0:
             return INSERT_DUPLICATE
-        if self.tf[t] & T_OUTSIDE:
-            return INSERT_OUTSIDE
-        if self.tf[t] & T_PROTECTED:
-            return INSERT_BLOCKED
+        # On a boundary first: the walk may reach such a point from the outside as well.
         if not self.is_ghost(t):
             for i in range(3):
                 if self.tc[3 * t + i] != 0:
@@ -361,6 +358,10 @@ cdef class Triangulation:
                     b = self.tv[3 * t + prv(i)]
                     if self.orient_p(a, b, x, y) == 0.0:
                         return INSERT_ON_CONSTRAINT
+        if self.tf[t] & T_OUTSIDE:
+            return INSERT_OUTSIDE
+        if self.tf[t] & T_PROTECTED:
+            return INSERT_BLOCKED
         attempts = 0
         while True:
             # Stamps: epoch = in cavity, epoch + 1 = excluded. Advance by two per attempt round.
@@ -570,6 +571,9 @@ cdef class Triangulation:
                 if oc == 0.0 and self.strictly_between(a, b, self.xy[2 * c], self.xy[2 * c + 1]):
                     self.err_info = c
                     return SEGMENT_TOUCHES
+                if od == 0.0 and self.strictly_between(a, b, self.xy[2 * d], self.xy[2 * d + 1]):
+                    self.err_info = d
+                    return SEGMENT_TOUCHES
                 if oc < 0.0 and od > 0.0:
                     break
             t = self.tn[3 * t + nxt(k)] // 3
@@ -602,13 +606,14 @@ cdef class Triangulation:
             if oy == 0.0:
                 self.err_info = y
                 return SEGMENT_TOUCHES
-            # t = (y, d, c): continue across the edge of t that the segment leaves through
+            # t = (y, d, c) from j: y right of a->b replaces c, and the segment leaves across
+            # edge (y, d), the one opposite c; y left replaces d, leaving across (c, y).
             if oy < 0.0:
                 c = y
-                k = nxt(j)      # edge (y -> ... ) opposite d? edge opposite tv[j+1] = d: c'=y, d
+                k = prv(j)
             else:
                 d = y
-                k = prv(j)      # edge opposite c
+                k = nxt(j)
         # Sloan's recovery: flip crossing edges whose quad is convex, requeue the others.
         head = 0
         n_new = 0
@@ -688,7 +693,7 @@ cdef class Triangulation:
         triangulation valid), the last three triangles merge, and Lawson flips restore Delaunay.
         """
         cdef int t0, t, k, deg, guard = 0, e, n0, n1, n2, c0, c1, c2, ta, tb, tcx
-        cdef int r0, r1, r2, i
+        cdef int r0, r1, r2, i, n_touched
         cdef bint done
         if v < 0 or v >= self.nv or self.vtri[v] < 0:
             return -1
@@ -708,6 +713,7 @@ cdef class Triangulation:
                 return -1
         deg = guard
         guard = 0
+        n_touched = 0
         while deg > 3:
             guard += 1
             if guard > 4 * deg * deg + 64:
@@ -719,7 +725,14 @@ cdef class Triangulation:
                 k = 0 if self.tv[3 * t] == v else (1 if self.tv[3 * t + 1] == v else 2)
                 # the edge v -> tv[k+1] is edge prv(k) of t
                 if self.flippable(t, prv(k)):
-                    self.flip(t, prv(k))
+                    # the flip's far triangle is the ear (r_i-1, r_i, r_i+1), now outside v's
+                    # fan: its edges must be checked once v is gone
+                    tb = self.flip(t, prv(k))
+                    if self.reserve_int(&self.cavity, &self.cavity_cap, n_touched + 2) != 0:
+                        return -1
+                    self.cavity[n_touched] = t
+                    self.cavity[n_touched + 1] = tb
+                    n_touched += 2
                     done = True
                     break
                 t = self.tn[3 * t + nxt(k)] // 3
@@ -768,13 +781,21 @@ cdef class Triangulation:
         self.vtri[r2] = ta
         self.vtri[v] = -1
         self.last_tri = ta
-        # Lawson flips around the re-triangulated star: its edges reachable from ta.
-        if self.reserve_int(&self.queue, &self.queue_cap, 3) != 0:
+        # Lawson flips over every triangle the removal made: the merged one and the ears.
+        if self.reserve_int(&self.queue, &self.queue_cap, 3 * n_touched + 3) != 0:
             return 0
-        self.queue[0] = 3 * ta
-        self.queue[1] = 3 * ta + 1
-        self.queue[2] = 3 * ta + 2
-        self.legalize(3)
+        k = 0
+        for i in range(n_touched):
+            t = self.cavity[i]
+            if not (self.tf[t] & T_DEAD):
+                self.queue[k] = 3 * t
+                self.queue[k + 1] = 3 * t + 1
+                self.queue[k + 2] = 3 * t + 2
+                k += 3
+        self.queue[k] = 3 * ta
+        self.queue[k + 1] = 3 * ta + 1
+        self.queue[k + 2] = 3 * ta + 2
+        self.legalize(k + 3)
         return 0
 
     # ------------------------------------------------------------------ Python API
@@ -1002,6 +1023,62 @@ cdef class Triangulation:
         """Remove an interior unconstrained vertex; returns True when it was removed."""
         return self.remove_vertex(v) == 0
 
+    def quad_triangles(self, quads):
+        """For each quad (4 vertex ids), the triangles made only of its vertices.
+
+        Returns an (Q, 2) array of triangle slot ids (-1 where fewer than two were found): the
+        stretched wedges are such quads, split by one diagonal, that must be protected.
+        """
+        cdef cnp.int64_t[:, ::1] q = np.ascontiguousarray(quads, dtype=np.int64).reshape(-1, 4)
+        out = np.full((q.shape[0], 2), -1, dtype=np.int64)
+        cdef cnp.int64_t[:, ::1] o = out
+        cdef Py_ssize_t r
+        cdef int k, v, t0, t, j, found, guard, a, b, c
+        for r in range(q.shape[0]):
+            found = 0
+            for k in range(2):
+                v = <int>q[r, k]
+                if v < 0 or v >= self.nv or self.vtri[v] < 0:
+                    continue
+                t0 = self.vtri[v]
+                t = t0
+                guard = 0
+                while found < 2:
+                    a = self.tv[3 * t]
+                    b = self.tv[3 * t + 1]
+                    c = self.tv[3 * t + 2]
+                    if (_in4(a, q, r) and _in4(b, q, r) and _in4(c, q, r)
+                            and not (found == 1 and o[r, 0] == t)):
+                        o[r, found] = t
+                        found += 1
+                    j = 0 if a == v else (1 if b == v else 2)
+                    t = self.tn[3 * t + nxt(j)] // 3
+                    guard += 1
+                    if t == t0 or guard > self.nt:
+                        break
+        return out
+
+    def slot_vertices(self, triangle_ids):
+        """(n, 3) vertex ids of the given triangle slots."""
+        ids = np.asarray(triangle_ids, dtype=np.int64).reshape(-1)
+        out = np.empty((ids.shape[0], 3), dtype=np.int64)
+        cdef Py_ssize_t k
+        cdef long long t
+        for k in range(ids.shape[0]):
+            t = ids[k]
+            if not (0 <= t < self.nt):
+                raise IndexError(f"no triangle slot {t}")
+            out[k, 0] = self.tv[3 * t]
+            out[k, 1] = self.tv[3 * t + 1]
+            out[k, 2] = self.tv[3 * t + 2]
+        return out
+
+    def unprotect(self, triangles):
+        """Clear the protected flag of the given triangle slots."""
+        for t in np.asarray(triangles, dtype=np.int64).reshape(-1):
+            if 0 <= t < self.nt and not (self.tf[t] & T_DEAD):
+                self.tf[t] &= ~T_PROTECTED
+
     def protect(self, triangles):
         """Mark triangles (ids from :meth:`triangle_ids`) as protected."""
         for t in np.asarray(triangles, dtype=np.int64).reshape(-1):
@@ -1095,6 +1172,10 @@ cdef class Triangulation:
             if (self.tf[t] & T_DEAD) or not (self.tv[3 * t] == a or self.tv[3 * t + 1] == a or self.tv[3 * t + 2] == a):
                 raise TriangulationError(f"vertex {a}: stale incident triangle")
         return True
+
+
+cdef inline bint _in4(int v, cnp.int64_t[:, ::1] q, Py_ssize_t r):
+    return v == q[r, 0] or v == q[r, 1] or v == q[r, 2] or v == q[r, 3]
 
 
 def _insert_reason(int code):
