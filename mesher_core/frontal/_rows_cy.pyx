@@ -96,6 +96,9 @@ cdef class FrontalRows:
     cdef int cand_cap
     cdef unsigned int* estamp
     cdef int estamp_cap
+    # goodness cache per triangle slot, valid while the slot holds the same three vertices
+    cdef int* good_key
+    cdef unsigned char* good_value
     cdef unsigned int stamp
     # the row's new nodes
     cdef double* nx_
@@ -133,6 +136,8 @@ cdef class FrontalRows:
         self.frontal_curve = <unsigned char*>malloc(self.n_curve_slots)
         self.cand = NULL
         self.estamp = NULL
+        self.good_key = NULL
+        self.good_value = NULL
         self.nx_ = self.ny_ = self.nr_ = NULL
         self.nhint = NULL
         self.nstate = NULL
@@ -160,6 +165,7 @@ cdef class FrontalRows:
 
     def __dealloc__(self):
         free(self.frontal_curve); free(self.cand); free(self.estamp)
+        free(self.good_key); free(self.good_value)
         free(self.nx_); free(self.ny_); free(self.nr_); free(self.nhint); free(self.nstate)
         free(self.hkey); free(self.hhead); free(self.hnext); free(self.inserted)
         free(self.retry)
@@ -194,8 +200,12 @@ cdef class FrontalRows:
         """Well shaped and not larger than the local spacing; protected wedges count as good."""
         cdef int a = self.tri.tv[3 * t], b = self.tri.tv[3 * t + 1], c = self.tri.tv[3 * t + 2]
         cdef double ax, ay, bx, by, cx, cy, l0, l1, l2, mn, mx, h
+        cdef bint result
         if self.tri.tf[t] & T_PROTECTED:
             return True
+        if (self.good_key[3 * t] == a and self.good_key[3 * t + 1] == b
+                and self.good_key[3 * t + 2] == c):
+            return self.good_value[t]
         ax = self.tri.xy[2 * a]
         ay = self.tri.xy[2 * a + 1]
         bx = self.tri.xy[2 * b]
@@ -208,14 +218,20 @@ cdef class FrontalRows:
         mn = min(l0, min(l1, l2))
         mx = max(l0, max(l1, l2))
         if mn < C_GOOD_RATIO2 * mx:
-            return False
-        h = self.spacing.at((ax + bx + cx) / 3.0, (ay + by + cy) / 3.0)
-        return mx <= C_GOOD_SIZE * C_GOOD_SIZE * h * h
+            result = False
+        else:
+            h = self.spacing.at((ax + bx + cx) / 3.0, (ay + by + cy) / 3.0)
+            result = mx <= C_GOOD_SIZE * C_GOOD_SIZE * h * h
+        self.good_key[3 * t] = a
+        self.good_key[3 * t + 1] = b
+        self.good_key[3 * t + 2] = c
+        self.good_value[t] = result
+        return result
 
     # ------------------------------------------------------------ one row
 
     cdef int reserve_stamps(self) noexcept nogil:
-        cdef int n = 3 * self.tri.nt_cap
+        cdef int n = 3 * self.tri.nt_cap, k
         cdef void* p
         if n > self.estamp_cap:
             p = realloc(self.estamp, n * sizeof(unsigned int))
@@ -223,6 +239,16 @@ cdef class FrontalRows:
                 return -1
             self.estamp = <unsigned int*>p
             memset(&self.estamp[self.estamp_cap], 0, (n - self.estamp_cap) * sizeof(unsigned int))
+            p = realloc(self.good_key, n * sizeof(int))
+            if p == NULL:
+                return -1
+            self.good_key = <int*>p
+            for k in range(self.estamp_cap, n):
+                self.good_key[k] = -2
+            p = realloc(self.good_value, n // 3 + 1)
+            if p == NULL:
+                return -1
+            self.good_value = <unsigned char*>p
             self.estamp_cap = n
         return 0
 
@@ -231,11 +257,11 @@ cdef class FrontalRows:
         cdef bint tg
         if not self.fluid(t) or (self.tri.tf[t] & T_PROTECTED):
             return
-        tg = self.good(t)
         if self.closing:
-            if not tg:
-                self.close_obtuse(t)
+            # Cells above gamma are never well shaped: no spacing lookup is needed to tell.
+            self.close_obtuse(t)
             return
+        tg = self.good(t)
         for i in range(3):
             e = 3 * t + i
             code = self.tri.tn[e]
@@ -293,7 +319,7 @@ cdef class FrontalRows:
         nx = -dy / l
         ny = dx / l
         hm = self.spacing.at(mx, my)
-        if self.tri.tc[3 * t + i] == 0 and l > C_SPLIT * hm:
+        if not self.hard_edge(t, i) and l > C_SPLIT * hm:
             self.splits += 1
             self.add_candidate(mx, my, t, A, B)
             return
@@ -315,10 +341,15 @@ cdef class FrontalRows:
         py = my + alt * ny
         self.add_candidate(px, py, t, A, B)
 
+    cdef inline bint hard_edge(self, int t, int k) noexcept nogil:
+        """A boundary face, or the face of a protected wedge towards the unprotected mesh."""
+        cdef int n = self.tri.tn[3 * t + k] // 3
+        return self.tri.tc[3 * t + k] != 0 or ((self.tri.tf[t] ^ self.tri.tf[n]) & T_PROTECTED)
+
     cdef bint near_boundary_face(self, double px, double py, double r, int t) noexcept nogil:
         cdef int k, a, b
         for k in range(3):
-            if self.tri.tc[3 * t + k] == 0:
+            if not self.hard_edge(t, k):
                 continue
             a = self.tri.tv[3 * t + nxt(k)]
             b = self.tri.tv[3 * t + prv(k)]
