@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import abc
+import asyncio
 import base64
 import binascii
 import hashlib
@@ -189,12 +190,42 @@ class JobQueue(abc.ABC):
     is reported as missing.
     """
 
-    #: Seconds between two looks at a job while waiting for it to change.
+    #: Seconds between two looks at a job while waiting for it to change. Changes made in this
+    #: process (see :meth:`_notify`) wake the waiters at once; polling catches the others.
     poll_interval_s = 0.1
 
     def __init__(self, settings: Settings) -> None:
         self.settings = settings
         self._convert_lock = threading.Lock()
+        self._waiters: dict[str, set[tuple[asyncio.AbstractEventLoop, asyncio.Event]]] = {}
+        self._waiters_lock = threading.Lock()
+
+    def _notify(self, job_id: str) -> None:
+        """Wake whoever waits for a change of this job (callable from any thread)."""
+        with self._waiters_lock:
+            waiters = list(self._waiters.get(job_id, ()))
+        for loop, event in waiters:
+            try:
+                loop.call_soon_threadsafe(event.set)
+            except RuntimeError:
+                pass  # that loop has closed: nobody is waiting there any more
+
+    async def _pause(self, job_id: str) -> None:
+        """Sleep until :meth:`_notify` says the job changed, or one poll interval."""
+        event = asyncio.Event()
+        entry = (asyncio.get_running_loop(), event)
+        with self._waiters_lock:
+            self._waiters.setdefault(job_id, set()).add(entry)
+        try:
+            with anyio.move_on_after(self.poll_interval_s):
+                await event.wait()
+        finally:
+            with self._waiters_lock:
+                entries = self._waiters.get(job_id)
+                if entries is not None:
+                    entries.discard(entry)
+                    if not entries:
+                        del self._waiters[job_id]
 
     # Life cycle -------------------------------------------------------------------------------
     @abc.abstractmethod
@@ -333,7 +364,7 @@ class JobQueue(abc.ABC):
                 job = await anyio.to_thread.run_sync(self.get, job_id, principal)
                 if job is None or job.version != version:
                     return job
-                await anyio.sleep(self.poll_interval_s)
+                await self._pause(job_id)
         return await anyio.to_thread.run_sync(self.get, job_id, principal)
 
     async def wait_until_finished(self, job_id: str, principal: str,
@@ -344,7 +375,7 @@ class JobQueue(abc.ABC):
                 job = await anyio.to_thread.run_sync(self.get, job_id, principal)
                 if job is None or job.terminal:
                     return job
-                await anyio.sleep(self.poll_interval_s)
+                await self._pause(job_id)
         return await anyio.to_thread.run_sync(self.get, job_id, principal)
 
     async def events(self, job_id: str, principal: str, *, since_version: int = 0,

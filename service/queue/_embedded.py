@@ -179,6 +179,7 @@ class _Supervisor:
                     now - job.progress_written_at >= self.progress_interval_s:
                 self.store.update_progress(job.job_id, self.owner, job.attempt,
                                            job.pending_progress)
+                self.queue._notify(job.job_id)
                 job.pending_progress = None
                 job.progress_written_at = now
         if now - self._last_lease >= self.lease_renew_s:
@@ -210,6 +211,7 @@ class _Supervisor:
             result = {"summary": outcome.summary, "files": outcome.files}
         self.store.finish(job.job_id, outcome.status, owner=self.owner, attempt=job.attempt,
                           error=outcome.error, result=result, progress=outcome.progress)
+        self.queue._notify(job.job_id)
         del self.running[job.job_id]
 
     def _start_claimed(self) -> None:
@@ -234,10 +236,15 @@ class _Supervisor:
                                                      title="Job could not start"))
                 continue
             self.running[job_id] = _RunningJob(job_id=job_id, attempt=attempt, process=process)
+            self.queue._notify(job_id)
 
 
 class EmbeddedJobQueue(JobQueue):
     """Jobs in ``data_dir`` (SQLite + one folder per job), run by this server's supervisor."""
+
+    # This process's supervisor notifies waiters directly; polling only has to catch jobs run
+    # by the supervisors of other server processes sharing the folder.
+    poll_interval_s = 0.25
 
     def __init__(self, settings: Settings) -> None:
         super().__init__(settings)
@@ -307,8 +314,10 @@ class EmbeddedJobQueue(JobQueue):
 
     def cancel(self, job_id: str, principal: str) -> JobRecord | None:
         job = self.store.request_cancel(job_id, principal)
-        if job is not None and self.supervisor is not None:
-            self.supervisor.wake()
+        if job is not None:
+            self._notify(job_id)
+            if self.supervisor is not None:
+                self.supervisor.wake()
         return job
 
     def delete(self, job_id: str, principal: str) -> bool:
