@@ -345,3 +345,8 @@ def test_a_damaged_result_is_refused_not_served(client, server):
     data[len(data) // 2] ^= 0xFF
     stored.write_bytes(bytes(data))
     _assert_problem(client.get(job["links"]["mesh"]["vtu"]), 500, "result-corrupted")
+    # The MSH 4.1 file, written by the job process itself, is checked the same way.
+    ready = server.data_dir / "jobs" / job["id"] / "formats" / "mesh.msh41"
+    assert client.get(job["links"]["mesh"]["msh41"]).status_code == 200
+    ready.write_bytes(ready.read_bytes().replace(b"$Nodes", b"$Nodez", 1))
+    _assert_problem(client.get(job["links"]["mesh"]["msh41"]), 500, "result-corrupted")

@@ -331,6 +331,12 @@ class JobQueue(abc.ABC):
         if job.status != "succeeded" or not job.result:
             raise JobNotFinished(job.status)
         target = self._cache_dir(job.id) / f"mesh.{fmt}"
+        written_by_job = job.result["files"].get(f"format:{fmt}")
+        if written_by_job is not None:
+            # The job process wrote this format itself: it is a stored result like the others.
+            if hashlib.sha256(target.read_bytes()).hexdigest() != written_by_job["sha256"]:
+                raise ResultCorrupted(f"the stored {fmt} mesh of job {job.id} fails its checksum")
+            return target
         if target.exists():
             return target
         # One conversion at a time: they are CPU bound, and two requests for the same file

@@ -9,6 +9,7 @@ embedded job process.
 from __future__ import annotations
 
 import importlib.util
+import io
 import json
 import logging
 import os
@@ -232,7 +233,11 @@ def job_process_main(job_dir: str, engine: str, max_triangles: int | None,
             mesh = unpack_mesh(files["mesh"])
             (folder / "formats").mkdir(exist_ok=True)
             for fmt in ready_formats:
-                # write_mesh to a path replaces the file atomically.
-                mesher_core.write_mesh(mesh, folder / "formats" / f"mesh.{fmt}", fmt)
+                buffer = io.BytesIO()
+                mesher_core.write_mesh(mesh, buffer, fmt)
+                data = buffer.getvalue()
+                file_name = f"formats/mesh.{fmt}"
+                records[f"format:{fmt}"] = {"file": file_name, "bytes": len(data),
+                                            "sha256": write_atomically(folder / file_name, data)}
     reports.send((status, details))
     reports.close()
