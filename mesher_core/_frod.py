@@ -12,6 +12,7 @@ from ._initial import initial_triangulation
 from ._mesh import Mesh
 from .background import build_background
 from .frontal import FrontalRows
+from .wedges import build_wedges
 
 __all__ = ["frod_mesh", "MAX_ROWS"]
 
@@ -29,6 +30,11 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
     tri, graph = initial_triangulation(geometry)
     if progress is not None:
         progress(Progress("background", nodes=tri.n_vertices))
+    wedges = None
+    if geometry.layers is not None:
+        wedges = build_wedges(tri, geometry, graph)
+        if progress is not None:
+            progress(Progress("wedges", rows=wedges.rows, nodes=tri.n_vertices))
     rows = FrontalRows(tri, background.spacing, geometry.tolerance,
                        [curve.kind != "farfield" for curve in geometry.curves])
     closing = False
@@ -48,7 +54,18 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
                 break
             # The fronts have met: closing rows refine what they left above the max-angle bound.
             closing = True
-    triangles = tri.triangles()
+    if wedges is not None:
+        # The fronts started from the layer's protected edge; now the seam may flip to Delaunay.
+        tri.reopen(wedges.outermost)
+    slots = tri.triangle_ids()
+    triangles = tri.slot_vertices(slots)
+    layer = np.full(len(slots), -1, dtype=np.int64)
+    if wedges is not None:
+        for k, (slot, triple) in enumerate(zip(slots.tolist(), map(tuple, triangles.tolist()))):
+            entry = wedges.layer_of.get(slot)
+            if entry is not None and entry[1] == triple:
+                layer[k] = entry[0]
+    protected = (tri.flags(slots) & 2).astype(np.int8)
     if max_triangles is not None and len(triangles) > max_triangles:
         raise MeshLimitExceeded(f"the mesh has {len(triangles)} triangles, more than the "
                                 f"limit of {max_triangles}")
@@ -58,13 +75,18 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
         boundary_edges={curve.name: graph.segments[graph.segment_curve == k]
                         for k, curve in enumerate(geometry.curves)},
         curve_kinds={c.name: c.kind for c in geometry.curves},
-        cell_data={"protected": np.zeros(len(triangles), dtype=np.int8)},
+        cell_data=({"protected": protected} if wedges is None else
+                   {"protected": protected, "layer": layer}),
         info={"engine": "frod", "tolerance": geometry.tolerance, "rows": rows.rows,
               "nodes_inserted": rows.nodes, "discarded": rows.discarded, "merged": rows.merged,
               "splits": rows.splits, "insert_failures": rows.failed,
               "closing_rows": rows.closing_rows,
               "repair_nodes": background.repair_nodes,
               "unrepaired_liaisons": background.unrepaired,
-              "warnings": ([] if geometry.layers is None else
-                           ["stretched layers are not implemented yet: this mesh is isotropic"])},
+              **({} if wedges is None else {
+                  "layers": {"law": wedges.law.law, "K": wedges.law.n_layers,
+                             "q": wedges.law.growth, "first_height": wedges.law.first_height,
+                             "longest_wall_face": wedges.law.longest_face,
+                             "rows": wedges.rows, "nodes": wedges.nodes,
+                             "strings": wedges.strings}})},
     )

@@ -125,6 +125,41 @@ def limit_gradient(points: np.ndarray, triangles: np.ndarray, h: np.ndarray,
     return h
 
 
+def _add_stretched_rim(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
+                       h: list) -> int:
+    """Background nodes at the edge of the stretched layer (algorithm page, step 4).
+
+    Each initial triangle on a wall or wake face whose circumradius reaches the layer thickness
+    gets a node at that distance from the face, carrying the face's spacing: the isotropic
+    spacing then starts growing at the layer's edge rather than at the wall, so the isotropic
+    cells meet the outermost wedges at their size.
+    """
+    delta = geometry.layers.thickness
+    kinds = np.array([c.kind for c in geometry.curves])
+    points = tri.points()
+    triangles = tri.triangles()
+    stretched = {}
+    for (a, b), k in zip(graph.segments.tolist(), graph.segment_curve.tolist()):
+        if kinds[k] in ("wall", "wake"):
+            stretched[(a, b)] = stretched[(b, a)] = True
+    centre, radius = _circumcircles(points, triangles)
+    added = 0
+    for t, corners in enumerate(triangles.tolist()):
+        if radius[t] < delta:
+            continue
+        for u, v in ((corners[0], corners[1]), (corners[1], corners[2]), (corners[2], corners[0])):
+            if (u, v) not in stretched:
+                continue
+            pu, pv = points[u], points[v]
+            d = pv - pu
+            normal = np.array([-d[1], d[0]]) / np.hypot(*d)   # into this triangle (CCW)
+            x, y = 0.5 * (pu + pv) + delta * normal
+            if tri.insert_point(float(x), float(y)) >= 0:
+                h.append(0.5 * (h[u] + h[v]))
+                added += 1
+    return added
+
+
 def build_background(geometry: Geometry, exponent: float = 1.0) -> Background:
     """Build the background mesh and its spacing field for ``geometry``.
 
@@ -144,6 +179,7 @@ def build_background(geometry: Geometry, exponent: float = 1.0) -> Background:
     gradient = _mean_gradient(points, triangles, np.asarray(h))
     names = {c.name: k for k, c in enumerate(geometry.curves)}
     pairs = [(names[a], names[b]) for a, b in geometry.disconnect]
+    rim = _add_stretched_rim(tri, geometry, graph, h) if geometry.layers is not None else 0
     repair = 0
     unrepaired = 0
     if pairs:

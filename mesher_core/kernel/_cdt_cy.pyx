@@ -1073,6 +1073,22 @@ cdef class Triangulation:
             out[k, 2] = self.tv[3 * t + 2]
         return out
 
+    def reopen(self, triangles):
+        """Unprotect the given triangle slots and flip their edges until locally Delaunay."""
+        ids = [int(t) for t in np.asarray(triangles, dtype=np.int64).reshape(-1)
+               if 0 <= t < self.nt and not (self.tf[t] & T_DEAD)]
+        if self.reserve_int(&self.queue, &self.queue_cap, 3 * len(ids) + 4) != 0:
+            raise MemoryError()
+        cdef int k = 0
+        for t in ids:
+            self.tf[t] &= ~T_PROTECTED
+        for t in ids:
+            self.queue[k] = 3 * t
+            self.queue[k + 1] = 3 * t + 1
+            self.queue[k + 2] = 3 * t + 2
+            k += 3
+        self.legalize(k)
+
     def unprotect(self, triangles):
         """Clear the protected flag of the given triangle slots."""
         for t in np.asarray(triangles, dtype=np.int64).reshape(-1):

@@ -1,0 +1,235 @@
+"""The wedge builder: rows of stretched quads grown along the strings (paper section 3.1).
+
+Row after row, every active node of a string moves out along the bisector of its wall faces'
+normals by the layer height at its wall distance. A node stops where the cell would be taller
+than wide, at the edge of its (possibly thinned) layer, or when the kernel refuses the new node
+(outside the fluid, inside a protected wedge, on a boundary). The two triangles of each quad
+between consecutive advanced nodes are protected, so later insertions never touch them and the
+stretched cells keep their near-right angles. Once the isotropic rows have started from the
+layer's edge, the outermost row is reopened so the seam becomes Delaunay (``outermost``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._geometry import BoundaryGraph, Geometry
+from ..kernel._cdt_cy import Triangulation
+from ._law import LayerLaw
+from ._strings import String, build_strings
+
+__all__ = ["WedgeLayers", "build_wedges", "RAY_SHARE_STRETCHED", "RAY_SHARE_OTHER"]
+
+#: Share of the free distance along a node's normal that its layer may fill when the ray
+#: meets another stretched (wall or wake) face: the other layer grows towards this one.
+RAY_SHARE_STRETCHED = 0.45
+#: ... and when it meets a boundary that grows no layer (far field, inlet, outlet).
+RAY_SHARE_OTHER = 0.8
+#: Last rows are complete within this share of a height (round-off in the running sums).
+THICKNESS_SLACK = 0.25
+
+
+@dataclass
+class WedgeLayers:
+    """What the wedge builder made.
+
+    Attributes
+    ----------
+    law : LayerLaw
+    layer_of : dict
+        Triangle slot -> (layer index, vertex triple) of every wedge triangle; the triple tells
+        whether the slot still holds that triangle (reopened wedges may be re-triangulated).
+    rows : int
+        Rows of wedges built.
+    nodes : int
+        Nodes inserted.
+    """
+
+    law: LayerLaw
+    layer_of: dict = field(default_factory=dict)
+    rows: int = 0
+    nodes: int = 0
+    strings: int = 0
+    #: the wedges of each column's last row: reopened once the isotropic rows are done
+    outermost: list = field(default_factory=list)
+
+
+def _normals(points: np.ndarray, closed: bool) -> np.ndarray:
+    """Bisectors of the left normals of each node's faces (one face at open ends)."""
+    d = np.diff(points, axis=0, append=points[:1]) if closed else np.diff(points, axis=0)
+    length = np.linalg.norm(d, axis=1)
+    length[length == 0] = 1.0
+    face_normal = np.column_stack([-d[:, 1], d[:, 0]]) / length[:, None]
+    if closed:
+        n = face_normal + np.roll(face_normal, 1, axis=0)
+    else:
+        n = np.empty_like(points)
+        n[0] = face_normal[0]
+        n[-1] = face_normal[-1]
+        n[1:-1] = face_normal[1:] + face_normal[:-1]
+    norm = np.linalg.norm(n, axis=1)
+    norm[norm == 0] = 1.0
+    return n / norm[:, None]
+
+
+def _widths(points: np.ndarray, closed: bool) -> np.ndarray:
+    """The shorter of each node's two faces: the width of the cells it starts."""
+    if closed:
+        d = np.linalg.norm(np.roll(points, -1, axis=0) - points, axis=1)
+        return np.minimum(d, np.roll(d, 1))
+    d = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    w = np.empty(len(points))
+    w[0] = d[0]
+    w[-1] = d[-1]
+    w[1:-1] = np.minimum(d[1:], d[:-1])
+    return w
+
+
+def _mean_faces(points: np.ndarray, closed: bool) -> np.ndarray:
+    """The boundary spacing at each string node: the mean length of its faces."""
+    if closed:
+        d = np.linalg.norm(np.roll(points, -1, axis=0) - points, axis=1)
+        return 0.5 * (d + np.roll(d, 1))
+    d = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    h = np.empty(len(points))
+    h[0] = d[0]
+    h[-1] = d[-1]
+    h[1:-1] = 0.5 * (d[1:] + d[:-1])
+    return h
+
+
+def _free_distance(origins: np.ndarray, normals: np.ndarray, own: np.ndarray,
+                   graph: BoundaryGraph, stretched_segment: np.ndarray, reach: float):
+    """Distance along each normal ray to the first boundary face, and whether it is stretched.
+
+    Faces incident to the ray's own node are skipped. Nodes are handled in spatially compact
+    chunks (they come in string order) against the faces near the chunk only.
+    """
+    pts = graph.points
+    a = pts[graph.segments[:, 0]]
+    b = pts[graph.segments[:, 1]]
+    lo_seg = np.minimum(a, b)
+    hi_seg = np.maximum(a, b)
+    free = np.full(len(origins), np.inf)
+    kind = np.zeros(len(origins), dtype=bool)
+    for start in range(0, len(origins), 256):
+        o = origins[start:start + 256]
+        n = normals[start:start + 256]
+        lo = o.min(axis=0) - reach
+        hi = o.max(axis=0) + reach
+        near = np.flatnonzero(np.all(hi_seg >= lo, axis=1) & np.all(lo_seg <= hi, axis=1))
+        if near.size == 0:
+            continue
+        sa, sb = a[near], b[near]
+        e = sb - sa                                   # (S, 2)
+        w = sa[None, :, :] - o[:, None, :]            # (C, S, 2)
+        denom = n[:, None, 0] * e[None, :, 1] - n[:, None, 1] * e[None, :, 0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (w[..., 0] * e[None, :, 1] - w[..., 1] * e[None, :, 0]) / denom
+            u = (w[..., 0] * n[:, None, 1] - w[..., 1] * n[:, None, 0]) / denom
+        hit = (np.abs(denom) > 0) & (t > 0) & (u >= 0) & (u <= 1)
+        mine = own[start:start + 256]
+        hit &= (graph.segments[near, 0][None, :] != mine[:, None])
+        hit &= (graph.segments[near, 1][None, :] != mine[:, None])
+        t = np.where(hit, t, np.inf)
+        k = np.argmin(t, axis=1)
+        best = t[np.arange(len(o)), k]
+        free[start:start + 256] = best
+        kind[start:start + 256] = stretched_segment[near][k] & np.isfinite(best)
+    return free, kind
+
+
+def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph) -> WedgeLayers:
+    """Grow the stretched wedges of ``geometry.layers`` into ``tri`` (classified, initial)."""
+    layers = geometry.layers
+    kinds = np.array([c.kind for c in geometry.curves])
+    wall_faces = graph.segments[np.isin(kinds[graph.segment_curve], ["wall"])]
+    if len(wall_faces) == 0:
+        wall_faces = graph.segments[np.isin(kinds[graph.segment_curve], ["wake"])]
+    longest = float(np.max(np.linalg.norm(graph.points[wall_faces[:, 1]]
+                                          - graph.points[wall_faces[:, 0]], axis=1)))
+    law = LayerLaw(layers.thickness, layers.max_aspect_ratio, longest, layers.law)
+    result = WedgeLayers(law)
+    if law.n_layers == 0:
+        return result
+    strings = build_strings(geometry, graph, tri.triangles())
+    result.strings = len(strings)
+    stretched_segment = np.isin(kinds[graph.segment_curve], ["wall", "wake"])
+    fronts = []
+    for s in strings:
+        base = graph.points[s.nodes]
+        normals = _normals(base, s.closed)
+        free, stretched = _free_distance(base, normals, s.nodes, graph, stretched_segment,
+                                         2.0 * layers.thickness)
+        share = np.where(stretched, RAY_SHARE_STRETCHED, RAY_SHARE_OTHER)
+        thickness = np.minimum(layers.thickness, share * free)
+        active = np.ones(len(s.nodes), dtype=bool)
+        passive = np.zeros(len(s.nodes), dtype=bool)
+        if not s.closed:
+            # string ends meet other boundaries or are corners: the layer starts beside them
+            active[0] = active[-1] = False
+            passive[0] = passive[-1] = True
+        fronts.append({"string": s, "ids": s.nodes.copy(), "pos": base.copy(),
+                       "face": _mean_faces(base, s.closed),
+                       "d": np.zeros(len(s.nodes)), "scale": thickness / layers.thickness,
+                       "active": active, "passive": passive, "normals": normals})
+    columns_top: dict[tuple[int, int], list] = {}
+    for row in range(law.n_layers + 2):
+        inserted_any = False
+        for fi, f in enumerate(fronts):
+            s, pos, act = f["string"], f["pos"], f["active"]
+            if not act.any():
+                continue
+            # The wall's own normals, kept for every row: recomputing them from a front where
+            # some nodes stopped would fan the layer out around those nodes.
+            normals = f["normals"]
+            widths = _widths(pos, s.closed)
+            v = law.height(f["d"], f["scale"], f["face"])
+            limit = f["scale"] * layers.thickness
+            # A node only grows while both neighbours grew in the last row (string ends count
+            # as growing): where the layer stops, it steps down one row per column instead of
+            # leaving single columns standing, whose sides would be slivers.
+            support = act | f["passive"]
+            if s.closed:
+                neighbours = np.roll(support, 1) & np.roll(support, -1)
+            else:
+                neighbours = np.concatenate([[False], support[:-2] & support[2:], [False]])
+            go = (act & neighbours & (v <= widths) & (f["d"] + THICKNESS_SLACK * v < limit)
+                  & (f["scale"] > 0))
+            new_pos = pos + v[:, None] * normals
+            new_ids = np.full(len(pos), -1)
+            for i in np.flatnonzero(go):
+                vid = tri.insert_point(float(new_pos[i, 0]), float(new_pos[i, 1]))
+                if vid >= 0:
+                    new_ids[i] = vid
+            advanced = new_ids >= 0
+            result.nodes += int(advanced.sum())
+            inserted_any |= bool(advanced.any())
+            # protect the quads between neighbours that both advanced
+            n = len(pos)
+            left = np.arange(n if s.closed else n - 1)
+            right = (left + 1) % n
+            both = advanced[left] & advanced[right]
+            quads = np.column_stack([f["ids"][left[both]], f["ids"][right[both]],
+                                     new_ids[right[both]], new_ids[left[both]]])
+            if len(quads):
+                found = tri.quad_triangles(quads)
+                whole = np.all(found >= 0, axis=1)
+                slots = found[whole].reshape(-1)
+                tri.protect(slots)
+                triples = tri.slot_vertices(slots).reshape(-1, 2, 3)
+                for q, (t1, t2), tv in zip(np.flatnonzero(both)[whole], found[whole], triples):
+                    result.layer_of[int(t1)] = (row, tuple(tv[0]))
+                    result.layer_of[int(t2)] = (row, tuple(tv[1]))
+                    columns_top[(fi, int(left[q]))] = [int(t1), int(t2)]
+            f["d"] = np.where(advanced, f["d"] + v, f["d"])
+            f["pos"] = np.where(advanced[:, None], new_pos, pos)
+            f["ids"] = np.where(advanced, new_ids, f["ids"])
+            f["active"] = advanced
+        if not inserted_any:
+            break
+        result.rows = row + 1
+    result.outermost = [t for pair in columns_top.values() for t in pair]
+    return result

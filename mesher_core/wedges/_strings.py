@@ -1,0 +1,141 @@
+"""Strings: the ordered node chains along which stretched wedges grow.
+
+Each wall face, oriented with the fluid on its left, and each wake face twice (once per side)
+is a directed face. A string follows directed faces end to start; where several leave a node
+(a wake at a trailing edge), the one met first turning clockwise from the way back is the next,
+so a wake continues its wall's string: one string runs along one side of the wake, around the
+body and back along the other side. Strings split at convex corners, where the method reverts
+to isotropy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._geometry import BoundaryGraph, Geometry
+
+__all__ = ["String", "build_strings", "CORNER_TURN_DEGREES"]
+
+#: A string splits where it turns convexly (away from the fluid) by more than this.
+CORNER_TURN_DEGREES = 60.0
+
+
+@dataclass(frozen=True, eq=False)
+class String:
+    """One chain of boundary nodes with the fluid on its left.
+
+    Attributes
+    ----------
+    nodes : (n,) int64 array
+        Boundary node ids in order (a closed string does not repeat its first node).
+    closed : bool
+        Whether the last node connects back to the first.
+    curves : (n,) int64 array
+        Curve index of the face leaving each node (of the face arriving, for the last node).
+    """
+
+    nodes: np.ndarray
+    closed: bool
+    curves: np.ndarray
+
+
+def _fluid_sides(fluid_triangles: np.ndarray) -> set[tuple[int, int]]:
+    """Directed edges (u, v) with a fluid triangle on their left."""
+    t = fluid_triangles
+    return set(zip(t[:, 0].tolist(), t[:, 1].tolist())) | set(
+        zip(t[:, 1].tolist(), t[:, 2].tolist())) | set(zip(t[:, 2].tolist(), t[:, 0].tolist()))
+
+
+def build_strings(geometry: Geometry, graph: BoundaryGraph,
+                  fluid_triangles: np.ndarray) -> list[String]:
+    """The strings of every ``wall`` and ``wake`` curve, split at convex corners."""
+    kinds = [c.kind for c in geometry.curves]
+    left = _fluid_sides(fluid_triangles)
+    faces: list[tuple[int, int, int]] = []
+    for (a, b), k in zip(graph.segments.tolist(), graph.segment_curve.tolist()):
+        if kinds[k] not in ("wall", "wake"):
+            continue
+        if (a, b) in left:
+            faces.append((a, b, k))
+        if (b, a) in left:
+            faces.append((b, a, k))
+    pts = graph.points
+    leaving: dict[int, list[int]] = {}
+    for f, (a, _, _) in enumerate(faces):
+        leaving.setdefault(a, []).append(f)
+    following = {}
+    for f, (a, b, _) in enumerate(faces):
+        back = np.arctan2(*(pts[a] - pts[b])[::-1])
+        best, best_turn = None, None
+        for g in leaving.get(b, []):
+            c = faces[g][1]
+            if c == a:
+                continue  # the other side of the same wake face
+            out = np.arctan2(*(pts[c] - pts[b])[::-1])
+            clockwise = (back - out) % (2 * np.pi)
+            if best_turn is None or clockwise < best_turn:
+                best, best_turn = g, clockwise
+        if best is not None:
+            following[f] = best
+    has_previous = set(following.values())
+    starts = [f for f in range(len(faces)) if f not in has_previous]
+    used: set[int] = set()
+    chains: list[tuple[list[int], bool]] = []
+    for f in starts + list(range(len(faces))):
+        if f in used:
+            continue
+        chain = []
+        g = f
+        closed = False
+        while g is not None and g not in used:
+            used.add(g)
+            chain.append(g)
+            g = following.get(g)
+            if g == f:
+                closed = True
+                break
+        chains.append((chain, closed))
+    strings = []
+    for chain, closed in chains:
+        strings.extend(_split_at_corners(chain, closed, faces, pts))
+    return strings
+
+
+def _turn(pts, a, b, c) -> float:
+    """Signed turn at b from a->b to b->c in degrees; negative turns right (convex corner)."""
+    u = pts[b] - pts[a]
+    v = pts[c] - pts[b]
+    return float(np.degrees(np.arctan2(u[0] * v[1] - u[1] * v[0], u @ v)))
+
+
+def _split_at_corners(chain, closed, faces, pts) -> list[String]:
+    nodes = [faces[f][0] for f in chain]
+    curves = [faces[f][2] for f in chain]
+    if not closed:
+        nodes.append(faces[chain[-1]][1])
+        curves.append(faces[chain[-1]][2])
+    n = len(nodes)
+    corners = []
+    for i in range(n):
+        if not closed and (i == 0 or i == n - 1):
+            continue
+        if _turn(pts, nodes[i - 1], nodes[i], nodes[(i + 1) % n]) < -CORNER_TURN_DEGREES:
+            corners.append(i)
+    if not corners:
+        return [String(np.array(nodes, dtype=np.int64), closed, np.array(curves, dtype=np.int64))]
+    pieces = []
+    if closed:
+        # rotate so that the string starts at a corner, then cut at every corner
+        r = corners[0]
+        nodes = nodes[r:] + nodes[:r] + [nodes[r]]
+        curves = curves[r:] + curves[:r] + [curves[r]]
+        corners = [c - r for c in corners] + [n]
+    else:
+        corners = [0] + corners + [n - 1]
+    for lo, hi in zip(corners[:-1], corners[1:]):
+        if hi - lo >= 1:
+            pieces.append(String(np.array(nodes[lo:hi + 1], dtype=np.int64), False,
+                                 np.array(curves[lo:hi + 1], dtype=np.int64)))
+    return pieces
