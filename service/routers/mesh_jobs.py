@@ -31,15 +31,13 @@ _IDEMPOTENCY_KEY = re.compile(r"^[\x21-\x7e]{1,255}$")
 
 
 def _problem_responses(*codes: int) -> dict[int | str, dict[str, Any]]:
-    reasons = {304: "Not modified", 400: "Malformed request", 401: "API key missing or invalid",
-               404: "No such job", 406: "No acceptable format", 409: "Conflict with the job's state",
+    """OpenAPI entries for error responses: problem documents."""
+    reasons = {400: "Malformed request", 401: "API key missing or invalid", 404: "No such job",
+               406: "No acceptable format", 409: "Conflict with the job's state",
                413: "Request body too large", 415: "Body is not JSON",
                422: "Invalid geometry or request", 500: "Internal error"}
     responses: dict[int | str, dict[str, Any]] = {}
     for code in codes:
-        if code == 304:
-            responses[code] = {"description": reasons[code]}
-            continue
         responses[code] = {"description": reasons[code],
                            "content": {PROBLEM_MEDIA_TYPE: {"schema": {
                                "$ref": "#/components/schemas/ProblemDocument"}}}}
