@@ -32,7 +32,7 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
         progress(Progress("background", nodes=tri.n_vertices))
     wedges = None
     if geometry.layers is not None:
-        wedges = build_wedges(tri, geometry, graph)
+        wedges = build_wedges(tri, geometry, graph, background.spacing)
         if progress is not None:
             progress(Progress("wedges", rows=wedges.rows, nodes=tri.n_vertices))
     rows = FrontalRows(tri, background.spacing, geometry.tolerance,

@@ -191,9 +191,3 @@ def test_triangle_baseline_maps_boundaries(geometries):
     assert mesh.info["engine"] == "triangle"
     assert set(mesh.boundary_edges) == {c.name for c in geometry.curves}
     assert_conforming(mesh, geometry)
-
-
-def test_layers_are_reported_as_not_yet_implemented(geometries):
-    mesh = mc.generate(geometries["channel-bump-ns"])
-    assert any("not implemented" in w for w in mesh.info["warnings"])
-    assert_conforming(mesh, geometries["channel-bump-ns"])

@@ -29,6 +29,8 @@ RAY_SHARE_STRETCHED = 0.45
 RAY_SHARE_OTHER = 0.8
 #: Last rows are complete within this share of a height (round-off in the running sums).
 THICKNESS_SLACK = 0.25
+#: A column stops where its cells would be wider than this many isotropic spacings.
+SEAM_WIDTH = 2.0
 
 
 @dataclass
@@ -141,8 +143,14 @@ def _free_distance(origins: np.ndarray, normals: np.ndarray, own: np.ndarray,
     return free, kind
 
 
-def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph) -> WedgeLayers:
-    """Grow the stretched wedges of ``geometry.layers`` into ``tri`` (classified, initial)."""
+def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
+                 spacing=None) -> WedgeLayers:
+    """Grow the stretched wedges of ``geometry.layers`` into ``tri`` (classified, initial).
+
+    ``spacing`` (the background spacing field), when given, stops a column whose cells grow
+    wider than ``SEAM_WIDTH`` isotropic spacings (a fan around a leading edge), so that the
+    outermost wedges meet isotropic cells of about their own size.
+    """
     layers = geometry.layers
     kinds = np.array([c.kind for c in geometry.curves])
     wall_faces = graph.segments[np.isin(kinds[graph.segment_curve], ["wall"])]
@@ -199,6 +207,9 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph) -
             go = (act & neighbours & (v <= widths) & (f["d"] + THICKNESS_SLACK * v < limit)
                   & (f["scale"] > 0))
             new_pos = pos + v[:, None] * normals
+            if spacing is not None and go.any():
+                top_width = _widths(new_pos, s.closed)
+                go &= top_width <= SEAM_WIDTH * spacing(new_pos)
             new_ids = np.full(len(pos), -1)
             for i in np.flatnonzero(go):
                 vid = tri.insert_point(float(new_pos[i, 0]), float(new_pos[i, 1]))

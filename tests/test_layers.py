@@ -1,0 +1,167 @@
+"""Stretched layers (Navier-Stokes meshes) on the shared geometries."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import mesher_core as mc
+from mesher_core.wedges import LayerLaw
+
+from test_frod import assert_conforming
+
+
+@pytest.fixture(scope="module")
+def geometries(shared_dir):
+    return {p.stem: mc.load_geometry(p) for p in sorted((shared_dir / "geometries").glob("*ns.json"))}
+
+
+@pytest.fixture(scope="module")
+def meshes(geometries):
+    return {name: mc.generate(g) for name, g in geometries.items()}
+
+
+def _strip(mesh, x, side, width):
+    """Layer cells whose centroid lies within width/2 of x on one side (y > 0 or y < 0)."""
+    centroid = mesh.points[mesh.triangles].mean(axis=1)
+    layer = mesh.cell_data["layer"]
+    return np.flatnonzero((layer >= 0) & (np.abs(centroid[:, 0] - x) < width / 2)
+                          & (np.sign(centroid[:, 1]) == side))
+
+
+def _heights(mesh, cells):
+    p = mesh.points[mesh.triangles[cells]]
+    edges = np.linalg.norm(p - np.roll(p, 1, axis=1), axis=2)
+    return 2.0 * np.abs(mesh.areas()[cells]) / edges.max(axis=1)
+
+
+@pytest.mark.parametrize("name", ["naca0012-wake-ns", "three-element-ns", "channel-bump-ns"])
+def test_stretched_meshes_are_conforming(meshes, geometries, name):
+    mesh = meshes[name]
+    assert_conforming(mesh, geometries[name])
+    assert (mesh.cell_data["layer"] >= 0).sum() > 0.05 * mesh.n_triangles
+
+
+def test_layer_law_matches_the_algorithm_page():
+    # the paper's example: delta = 0.1, Sigma = 10 and H ~ 0.037 chord give q ~ 1.33, 8 layers
+    law = LayerLaw(0.1, 10.0, 0.037)
+    assert law.growth == pytest.approx(1.333, abs=0.001)
+    assert law.n_layers == 8
+    d = np.cumsum([0.0] + [law.first_height * law.growth ** n for n in range(7)])
+    np.testing.assert_allclose(law.height(d), law.first_height * law.growth ** np.arange(8))
+    assert np.sum(law.first_height * law.growth ** np.arange(8)) == pytest.approx(0.1, rel=0.02)
+
+
+def test_naca_wake_mid_chord_layers(meshes, geometries):
+    mesh = meshes["naca0012-wake-ns"]
+    law = mesh.info["layers"]
+    aspect = mc.cell_quality(mesh)["aspect_ratio"]
+    face = law["longest_wall_face"]
+    for side in (1, -1):
+        cells = _strip(mesh, 0.5, side, face)
+        layers = mesh.cell_data["layer"][cells]
+        first = cells[layers == 0]
+        assert len(first) >= 1
+        assert aspect[first].max() >= 800
+        assert abs(len(np.unique(layers)) - law["K"]) <= 1
+        heights = np.array([np.median(_heights(mesh, cells[layers == k]))
+                            for k in range(int(layers.max()) + 1)])
+        np.testing.assert_allclose(heights[1:] / heights[:-1], law["q"], rtol=0.10)
+
+
+def test_exact_law_hits_the_first_cell_height(meshes):
+    mesh = meshes["naca0012-wake-ns"]
+    law = mesh.info["layers"]
+    cells = _strip(mesh, 0.5, 1, law["longest_wall_face"])
+    first = _heights(mesh, cells[mesh.cell_data["layer"][cells] == 0])
+    assert np.median(first) == pytest.approx(law["first_height"], rel=0.05)
+
+
+def test_supercircle_law_runs_and_reports_its_deviation(geometries):
+    geometry = geometries["naca0012-wake-ns"]
+    layers = dataclasses.replace(geometry.layers, law="supercircle")
+    mesh = mc.generate(dataclasses.replace(geometry, layers=layers))
+    assert mesh.info["layers"]["law"] == "supercircle"
+    law = LayerLaw(layers.thickness, layers.max_aspect_ratio, mesh.info["layers"]["longest_wall_face"],
+                   "supercircle")
+    exact = LayerLaw(layers.thickness, layers.max_aspect_ratio, law.longest_face)
+    # heights at the geometric law's interfaces: the paper's law is off by up to ~40 % near the
+    # wall at Sigma = 1000 (algorithm page); measure and bound it
+    n = np.arange(exact.n_layers)
+    interfaces = exact.first_height * (exact.growth ** n - 1) / (exact.growth - 1)
+    deviation = np.abs(law.height(interfaces) / exact.height(interfaces) - 1)
+    assert 0.0 < deviation.max() < 1.0
+    assert (mesh.cell_data["layer"] >= 0).any()
+
+
+def test_wake_carries_stretched_cells_on_both_sides(meshes):
+    mesh = meshes["naca0012-wake-ns"]
+    aspect = mc.cell_quality(mesh)["aspect_ratio"]
+    centroid = mesh.points[mesh.triangles].mean(axis=1)
+    behind = (centroid[:, 0] > 1.05) & (mesh.cell_data["layer"] >= 0)
+    for side in (1, -1):
+        cells = behind & (np.sign(centroid[:, 1]) == side)
+        assert cells.sum() > 50 and aspect[cells].max() > 50
+
+
+def test_layer_cells_keep_near_right_angles(meshes):
+    mesh = meshes["naca0012-wake-ns"]
+    max_angle = mc.cell_quality(mesh)["max_angle"]
+    layer = mesh.cell_data["layer"] >= 0
+    assert np.mean(max_angle[layer] <= 100) >= 0.95
+
+
+@pytest.mark.xfail(strict=False, reason="issue 4 open: isotropic cells at the trailing edge and at "
+                   "the edge of the stretched rim reach about 159 degrees")
+def test_naca_wake_max_angle(meshes):
+    max_angle = mc.cell_quality(meshes["naca0012-wake-ns"])["max_angle"]
+    assert max_angle.max() <= 130 and (max_angle > 150).sum() == 0
+
+
+def _nearest_curve(points, geometry, names):
+    best = np.full(len(points), np.inf)
+    which = np.full(len(points), -1)
+    for k, name in enumerate(names):
+        wall = geometry.curve(name).points
+        d = np.min(np.linalg.norm(points[:, None, :] - wall[None, :, :], axis=2), axis=1)
+        which = np.where(d < best, k, which)
+        best = np.minimum(best, d)
+    return which
+
+
+def test_three_element_layers_on_every_element_and_never_shared(meshes, geometries):
+    geometry = geometries["three-element-ns"]
+    mesh = meshes["three-element-ns"]
+    walls = [c.name for c in geometry.curves if c.kind == "wall"]
+    layer_cells = np.flatnonzero(mesh.cell_data["layer"] >= 0)
+    owner = _nearest_curve(mesh.points, geometry, walls)[mesh.triangles[layer_cells]]
+    for k in range(len(walls)):
+        assert (owner[:, 0] == k).sum() > 100, walls[k]
+    # each layer cell belongs to one body: its three nodes are nearest to the same wall
+    assert np.mean((owner[:, 0] == owner[:, 1]) & (owner[:, 1] == owner[:, 2])) > 0.995
+
+
+@pytest.mark.xfail(strict=False, reason="issue 4 open: the page's law with this geometry's "
+                   "longest wall face (H = 0.0179) gives K = 15, not the paper's 8 (H ~ 0.037); "
+                   "and isotropic cells near the flap reach 145 degrees")
+def test_three_element_layer_count_and_max_angle(meshes):
+    mesh = meshes["three-element-ns"]
+    assert abs(mesh.info["layers"]["K"] - 8) <= 1
+    assert mc.cell_quality(mesh)["max_angle"].max() <= 140
+
+
+def test_channel_layers_along_the_bottom_only(meshes, geometries):
+    mesh = meshes["channel-bump-ns"]
+    geometry = geometries["channel-bump-ns"]
+    layer_cells = np.flatnonzero(mesh.cell_data["layer"] >= 0)
+    bottom = geometry.curve("bottom").points
+    top = geometry.curve("top").points
+    centroid = mesh.points[mesh.triangles[layer_cells]].mean(axis=1)
+    d_bottom = np.min(np.linalg.norm(centroid[:, None] - bottom[None], axis=2), axis=1)
+    d_top = np.min(np.linalg.norm(centroid[:, None] - top[None], axis=2), axis=1)
+    assert np.all(d_bottom < d_top)
+    # distances to the wall's nodes, not its faces: a little over the thickness at the top
+    assert np.all(d_bottom <= geometry.layers.thickness * 1.1)
+    assert mc.cell_quality(mesh)["max_angle"].max() <= 140
