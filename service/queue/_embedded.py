@@ -73,7 +73,7 @@ class _Supervisor:
     tick_s = 0.1
     lease_s = 5.0
     lease_renew_s = 1.0
-    cancel_grace_s = 0.4
+    cancel_grace_s = 0.3
     progress_interval_s = 0.2
     claim_interval_s = 1.0
     #: The default download is written by the job process (in parallel, off the server's GIL).

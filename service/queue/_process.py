@@ -68,7 +68,7 @@ class JobProcess:
     """
 
     def __init__(self, context: Any, job_dir: Path, *, engine: str, max_triangles: int | None,
-                 test_hook: str | None, timeout_s: float, cancel_grace_s: float = 0.4,
+                 test_hook: str | None, timeout_s: float, cancel_grace_s: float = 0.3,
                  ready_formats: tuple[str, ...] = ()) -> None:
         control_r, self._control = context.Pipe(duplex=False)
         self._reports, reports_w = context.Pipe(duplex=False)
