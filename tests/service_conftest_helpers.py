@@ -1,4 +1,4 @@
-"""Shared fixtures and helpers of the service tests.
+"""Shared helpers of the service tests (the fixtures live in the test modules).
 
 Two roles:
 
@@ -6,7 +6,7 @@ Two roles:
   free loopback port with a temporary data folder, talk to it, follow its event streams;
 * inside job processes: :func:`scripted_generate` is the test-only ``FROD_TEST_HOOK`` that
   replaces ``mesher_core.generate``. It reads its script from the geometry's curve names, so one
-  server can run normal, slow, stubborn and crashing jobs:
+  server can run normal, slow, stubborn and killable jobs:
 
   - a curve named ``slow_<tenths>`` makes the job report progress (stage ``scripted``) for that
     many tenths of a second, polling ``should_cancel`` between rows, before meshing for real;
