@@ -96,6 +96,9 @@ cdef class FrontalRows:
     cdef int cand_cap
     cdef unsigned int* estamp
     cdef int estamp_cap
+    # spacing at every mesh vertex, so that goodness needs no background walk
+    cdef double* vh
+    cdef int vh_cap
     # goodness cache per triangle slot, valid while the slot holds the same three vertices
     cdef int* good_key
     cdef unsigned char* good_value
@@ -105,6 +108,7 @@ cdef class FrontalRows:
     cdef double* ny_
     cdef double* nr_
     cdef int* nhint
+    cdef int* nvertex           # an end of the node's frontal edge: vtri[] of it is always live
     cdef unsigned char* nstate     # 0 alive, 1 merged away, 2 merged into (re-check old nodes)
     cdef int n_new
     cdef int new_cap
@@ -137,9 +141,12 @@ cdef class FrontalRows:
         self.cand = NULL
         self.estamp = NULL
         self.good_key = NULL
+        self.vh = NULL
+        self.vh_cap = 0
         self.good_value = NULL
         self.nx_ = self.ny_ = self.nr_ = NULL
         self.nhint = NULL
+        self.nvertex = NULL
         self.nstate = NULL
         self.hkey = NULL
         self.hhead = NULL
@@ -161,12 +168,31 @@ cdef class FrontalRows:
         self.frontal_curve[0] = 0
         for i in range(flags.shape[0]):
             self.frontal_curve[i + 1] = 1 if flags[i] else 0
+        if self.reserve_vh(tri.nv) != 0:
+            raise MemoryError()
+        for i in range(tri.nv):
+            self.vh[i] = spacing.at(tri.xy[2 * i], tri.xy[2 * i + 1])
         self._seed_all()
+
+    cdef int reserve_vh(self, int n) noexcept nogil:
+        cdef int cap = 1024 if self.vh_cap == 0 else self.vh_cap
+        cdef void* p
+        if n <= self.vh_cap:
+            return 0
+        while cap < n:
+            cap *= 2
+        p = realloc(self.vh, cap * sizeof(double))
+        if p == NULL:
+            return -1
+        self.vh = <double*>p
+        self.vh_cap = cap
+        return 0
 
     def __dealloc__(self):
         free(self.frontal_curve); free(self.cand); free(self.estamp)
-        free(self.good_key); free(self.good_value)
+        free(self.good_key); free(self.good_value); free(self.vh)
         free(self.nx_); free(self.ny_); free(self.nr_); free(self.nhint); free(self.nstate)
+        free(self.nvertex)
         free(self.hkey); free(self.hhead); free(self.hnext); free(self.inserted)
         free(self.retry)
 
@@ -220,7 +246,8 @@ cdef class FrontalRows:
         if mn < C_GOOD_RATIO2 * mx:
             result = False
         else:
-            h = self.spacing.at((ax + bx + cx) / 3.0, (ay + by + cy) / 3.0)
+            # h at the centroid of a linear field: the mean of the corners' h
+            h = (self.vh[a] + self.vh[b] + self.vh[c]) / 3.0
             result = mx <= C_GOOD_SIZE * C_GOOD_SIZE * h * h
         self.good_key[3 * t] = a
         self.good_key[3 * t + 1] = b
@@ -523,9 +550,10 @@ cdef class FrontalRows:
         self.ny_ = <double*>realloc(self.ny_, cap * sizeof(double))
         self.nr_ = <double*>realloc(self.nr_, cap * sizeof(double))
         self.nhint = <int*>realloc(self.nhint, cap * sizeof(int))
+        self.nvertex = <int*>realloc(self.nvertex, cap * sizeof(int))
         self.nstate = <unsigned char*>realloc(self.nstate, cap)
         self.hnext = <int*>realloc(self.hnext, cap * sizeof(int))
-        if (self.nx_ == NULL or self.ny_ == NULL or self.nr_ == NULL or self.nhint == NULL
+        if (self.nx_ == NULL or self.ny_ == NULL or self.nr_ == NULL or self.nhint == NULL or self.nvertex == NULL
                 or self.nstate == NULL or self.hnext == NULL):
             return -1
         self.new_cap = cap
@@ -556,6 +584,7 @@ cdef class FrontalRows:
         self.ny_[q] = py
         self.nr_[q] = r
         self.nhint[q] = where
+        self.nvertex[q] = A
         self.nstate[q] = 0
         self.grid_add(q)
 
@@ -640,13 +669,20 @@ cdef class FrontalRows:
                         if self.nstate[k] == 1:
                             continue
                         if self.nstate[k] == 2 and not self.spacing_ok(
-                                self.nx_[k], self.ny_[k], self.nr_[k], self.nhint[k], -1, -1,
+                                self.nx_[k], self.ny_[k], self.nr_[k],
+                                tri.vtri[self.nvertex[k]], -1, -1,
                                 &where):
                             self.discarded += 1
                             self.push_retry(self.nhint[k])
                             continue
-                        v = tri.insert(self.nx_[k], self.ny_[k], self.nhint[k])
+                        # Start the walk beside the node's frontal edge: the triangle slot found by
+                        # the spacing test may have been destroyed and reused far away since.
+                        v = tri.insert(self.nx_[k], self.ny_[k], tri.vtri[self.nvertex[k]])
                         if v >= 0:
+                            if self.reserve_vh(v + 1) != 0:
+                                status = -1
+                                break
+                            self.vh[v] = self.nr_[k] / self.a
                             self.inserted[self.n_inserted] = v
                             self.n_inserted += 1
                         elif v == INSERT_NO_MEMORY:
