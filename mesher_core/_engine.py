@@ -54,7 +54,9 @@ def generate(geometry, engine: str = "frod", *, progress: ProgressCallback | Non
     max_triangles : int, optional
         Budget; exceeding it raises :class:`MeshLimitExceeded`.
     **options
-        Engine options: for ``triangle``, ``triangle_options`` (switches string).
+        Engine options: for ``frod``, ``spacing_exponent`` (1: linear spacing interpolation,
+        q < 1 a power law) and ``smoothing_sweeps`` (0: off); for ``triangle``,
+        ``triangle_options`` (switches string).
 
     Returns
     -------
@@ -69,7 +71,8 @@ def generate(geometry, engine: str = "frod", *, progress: ProgressCallback | Non
     elif engine == "frod":
         mesh = frod_mesh(geometry, progress=progress, should_cancel=should_cancel,
                          max_triangles=max_triangles,
-                         spacing_exponent=options.get("spacing_exponent", 1.0))
+                         spacing_exponent=options.get("spacing_exponent", 1.0),
+                         smoothing_sweeps=options.get("smoothing_sweeps", 0))
     else:
         raise EngineUnavailable(f"unknown engine {engine!r}; expected one of {', '.join(ENGINES)}")
     info = dict(mesh.info)

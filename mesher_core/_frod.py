@@ -20,10 +20,37 @@ __all__ = ["frod_mesh", "MAX_ROWS"]
 MAX_ROWS = 100_000
 
 
+def smooth_isotropic_nodes(tri, first_free: int, sweeps: int) -> int:
+    """Laplacian sweeps over the isotropic interior nodes (ids from ``first_free`` on).
+
+    Boundary nodes are never moved, and neither are nodes of protected wedges or on any
+    constraint: the kernel refuses to remove those. Each move re-triangulates locally, so the
+    mesh stays a valid constrained Delaunay triangulation. Returns the number of moves.
+    """
+    moved = 0
+    points = tri.points()
+    for _ in range(sweeps):
+        for v in range(first_free, tri.n_vertices):
+            ring = tri.vertex_neighbours(v)
+            if len(ring) == 0 or (ring < 0).any():
+                continue
+            x, y = points[ring].mean(axis=0)
+            if tri.move_point(v, float(x), float(y)):
+                points[v] = (x, y)
+                moved += 1
+    return moved
+
+
 def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
               should_cancel: Callable[[], bool] | None = None,
-              max_triangles: int | None = None, spacing_exponent: float = 1.0) -> Mesh:
-    """Mesh ``geometry`` with FroD; see :func:`mesher_core.generate`."""
+              max_triangles: int | None = None, spacing_exponent: float = 1.0,
+              smoothing_sweeps: int = 0) -> Mesh:
+    """Mesh ``geometry`` with FroD; see :func:`mesher_core.generate`.
+
+    ``smoothing_sweeps`` (default 0, off) Laplacian sweeps move the isotropic interior nodes
+    to the centroid of their neighbours, which removes the small peak of ~90 degree cells that
+    same-row merges leave (algorithm page, known pitfalls).
+    """
     from ._engine import Progress  # the engine module defines the public progress record
 
     background = build_background(geometry, exponent=spacing_exponent)
@@ -35,6 +62,7 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
         wedges = build_wedges(tri, geometry, graph, background.spacing)
         if progress is not None:
             progress(Progress("wedges", rows=wedges.rows, nodes=tri.n_vertices))
+    n_before_rows = tri.n_vertices
     rows = FrontalRows(tri, background.spacing, geometry.tolerance,
                        [curve.kind != "farfield" for curve in geometry.curves])
     closing = False
@@ -57,6 +85,8 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
     if wedges is not None:
         # The fronts started from the layer's protected edge; now the seam may flip to Delaunay.
         tri.reopen(wedges.outermost)
+    first_isotropic = n_before_rows
+    smoothed = smooth_isotropic_nodes(tri, first_isotropic, smoothing_sweeps)
     slots = tri.triangle_ids()
     triangles = tri.slot_vertices(slots)
     layer = np.full(len(slots), -1, dtype=np.int64)
@@ -80,7 +110,7 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
         info={"engine": "frod", "tolerance": geometry.tolerance, "rows": rows.rows,
               "nodes_inserted": rows.nodes, "discarded": rows.discarded, "merged": rows.merged,
               "splits": rows.splits, "insert_failures": rows.failed,
-              "closing_rows": rows.closing_rows,
+              "closing_rows": rows.closing_rows, "smoothing_moves": smoothed,
               "repair_nodes": background.repair_nodes,
               "unrepaired_liaisons": background.unrepaired,
               **({} if wedges is None else {

@@ -191,3 +191,16 @@ def test_triangle_baseline_maps_boundaries(geometries):
     assert mesh.info["engine"] == "triangle"
     assert set(mesh.boundary_edges) == {c.name for c in geometry.curves}
     assert_conforming(mesh, geometry)
+
+
+def test_optional_smoothing_moves_only_isotropic_nodes(geometries, default_meshes):
+    geometry = geometries["three-element-euler"]
+    plain = default_meshes["three-element-euler"]
+    smoothed = mc.generate(geometry, smoothing_sweeps=1)
+    assert plain.info["smoothing_moves"] == 0 and smoothed.info["smoothing_moves"] > 0
+    assert_conforming(smoothed, geometry)
+    n_boundary = len(geometry.boundary_graph().points)
+    np.testing.assert_array_equal(smoothed.points[:n_boundary], plain.points[:n_boundary])
+    before = mc.quality(plain, 0.6)["angles"]["share_max_angle_over_90"]
+    after = mc.quality(smoothed, 0.6)["angles"]["share_max_angle_over_90"]
+    assert after < 0.5 * before

@@ -1019,6 +1019,51 @@ cdef class Triangulation:
             raise MemoryError()
         return r
 
+    def move_point(self, int v, double x, double y):
+        """Move an interior unconstrained vertex to (x, y), keeping its id.
+
+        The vertex is removed and inserted again at its new place; if the new place is refused
+        (outside the fluid, on a boundary, in a protected cell, on another node), it goes back
+        where it was. Returns True when the vertex moved.
+        """
+        cdef double ox, oy
+        cdef int r
+        if not (0 <= v < self.nv) or self.vtri[v] < 0:
+            return False
+        ox = self.xy[2 * v]
+        oy = self.xy[2 * v + 1]
+        hint = self.vtri[v]
+        if self.remove_vertex(v) != 0:
+            return False
+        self.xy[2 * v] = x
+        self.xy[2 * v + 1] = y
+        r = self.insert_vertex(v, self.last_tri)
+        if r >= 0:
+            return True
+        self.xy[2 * v] = ox
+        self.xy[2 * v + 1] = oy
+        r = self.insert_vertex(v, self.last_tri)
+        if r < 0:
+            raise TriangulationError(f"vertex {v} could not be put back after a refused move")
+        return False
+
+    def vertex_neighbours(self, int v):
+        """The vertices joined to v by an edge, in counter-clockwise order (INF is -1)."""
+        out = []
+        cdef int t0, t, k, guard = 0
+        if not (0 <= v < self.nv) or self.vtri[v] < 0:
+            return np.empty(0, dtype=np.int64)
+        t0 = self.vtri[v]
+        t = t0
+        while True:
+            k = 0 if self.tv[3 * t] == v else (1 if self.tv[3 * t + 1] == v else 2)
+            out.append(self.tv[3 * t + nxt(k)])
+            t = self.tn[3 * t + nxt(k)] // 3
+            guard += 1
+            if t == t0 or guard > self.nt:
+                break
+        return np.array(out, dtype=np.int64)
+
     def remove_point(self, int v):
         """Remove an interior unconstrained vertex; returns True when it was removed."""
         return self.remove_vertex(v) == 0
