@@ -64,7 +64,8 @@ def _mesh_command(args: argparse.Namespace) -> int:
         with open(args.report, "w", encoding="utf-8") as handle:
             json.dump(report, handle, indent=1)
     if args.preview:
-        from .io import write_preview_svg  # optional: present once the preview writer lands
+        from .io import write_preview_svg
+
         write_preview_svg(mesh, args.preview)
     return 0
 
@@ -75,11 +76,13 @@ def _parser() -> argparse.ArgumentParser:
     mesh = sub.add_parser("mesh", help="mesh a frod.geometry/1 document")
     mesh.add_argument("geometry", help="the geometry document (JSON)")
     mesh.add_argument("-o", "--output", required=True, help="output file")
-    mesh.add_argument("--format", choices=["msh41", "msh22", "vtu", "vtk", "json"],
+    from .io import FORMATS
+
+    mesh.add_argument("--format", choices=sorted(FORMATS),
                       help="output format (default: from the output's extension)")
     mesh.add_argument("--engine", choices=["frod", "triangle"], default="frod")
     mesh.add_argument("--report", help="write the quality report (JSON) here")
-    mesh.add_argument("--preview", help=argparse.SUPPRESS)
+    mesh.add_argument("--preview", help="also write an SVG picture of the mesh here")
     sub.add_parser("serve", help="run the HTTP service", add_help=False)
     sub.add_parser("worker", help="run a distributed-queue worker", add_help=False)
     return parser
