@@ -35,6 +35,18 @@ class Triangulation:
         protected triangle."""
     def remove_point(self, v: int) -> bool:
         """Remove an interior, unconstrained vertex with an unprotected fan; True if removed."""
+    def move_point(self, v: int, x: float, y: float) -> bool:
+        """Move an interior unconstrained vertex, keeping its id; False if refused."""
+    def vertex_neighbours(self, v: int) -> NDArray[np.int64]:
+        """Vertices joined to v, counter-clockwise (-1 for the vertex at infinity)."""
+    def quad_triangles(self, quads: ArrayLike) -> NDArray[np.int64]:
+        """(Q, 2) slots of the triangles made only of each quad's 4 vertices (-1: missing)."""
+    def slot_vertices(self, triangle_ids: ArrayLike) -> NDArray[np.int64]:
+        """(n, 3) vertex ids of triangle slots."""
+    def reopen(self, triangles: ArrayLike) -> None:
+        """Unprotect triangle slots and flip them to locally Delaunay."""
+    def unprotect(self, triangles: ArrayLike) -> None:
+        """Clear the protected flag of triangle slots."""
     def protect(self, triangles: ArrayLike) -> None:
         """Mark triangles (ids from :meth:`triangle_ids`): no later operation may change them."""
     def points(self) -> NDArray[np.float64]:

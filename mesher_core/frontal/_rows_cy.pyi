@@ -1,0 +1,24 @@
+from typing import Sequence
+
+from mesher_core.background._spacing_cy import SpacingField
+from mesher_core.kernel._cdt_cy import Triangulation
+
+GOOD_RATIO: float
+GOOD_SIZE: float
+SPLIT_FACTOR: float
+CLIP_MARGIN: float
+MAX_SEARCH: int
+BOUNDARY_CLEARANCE: float
+CONSTANTS: dict[str, float]
+
+class FrontalRows:
+    rows: int
+    nodes: int
+    discarded: int
+    merged: int
+    splits: int
+    failed: int
+    closing_rows: int
+    def __init__(self, tri: Triangulation, spacing: SpacingField, tolerance: float,
+                 frontal_curves: Sequence[bool]) -> None: ...
+    def row(self, closing: bool = ...) -> int: ...

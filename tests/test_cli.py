@@ -1,0 +1,103 @@
+"""The ``frod`` command line."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import mesher_core as mc
+
+FROD = [sys.executable, "-m", "mesher_core._cli"]
+
+
+def run(*args, cwd=None):
+    return subprocess.run([*FROD, *map(str, args)], capture_output=True, text=True, cwd=cwd,
+                          timeout=120)
+
+
+@pytest.fixture(scope="module")
+def naca(shared_dir):
+    return shared_dir / "geometries" / "naca0012-euler.json"
+
+
+@pytest.mark.parametrize("suffix, fmt", [(".msh", "msh41"), (".vtu", "vtu"), (".vtk", "vtk"),
+                                         (".json", "json")])
+def test_format_follows_the_extension(tmp_path, naca, suffix, fmt):
+    out = tmp_path / f"mesh{suffix}"
+    result = run("mesh", naca, "-o", out)
+    assert result.returncode == 0, result.stderr
+    assert result.stderr == ""          # quiet when stderr is not a terminal
+    text = out.read_text()
+    marker = {"msh41": "$MeshFormat\n4.1", "vtu": "<VTKFile", "vtk": "# vtk DataFile",
+              "json": '"frod.mesh/1"'}[fmt]
+    assert marker in text
+
+
+def test_mesh_with_report_and_explicit_format(tmp_path, naca):
+    out = tmp_path / "mesh.msh"
+    report = tmp_path / "report.json"
+    result = run("mesh", naca, "-o", out, "--format", "msh22", "--report", report)
+    assert result.returncode == 0, result.stderr
+    assert "$MeshFormat\n2.2" in out.read_text()
+    data = json.loads(report.read_text())
+    mesh = mc.generate(mc.load_geometry(naca))
+    assert data["counts"]["triangles"] == mesh.n_triangles   # deterministic mesher
+
+
+def test_triangle_engine_from_the_command_line(tmp_path, naca):
+    pytest.importorskip("triangle")
+    out = tmp_path / "mesh.json"
+    assert run("mesh", naca, "-o", out, "--engine", "triangle").returncode == 0
+    mesh = mc.io.read_json_mesh(out)
+    assert mesh.info["engine"] == "triangle"
+    assert set(mesh.boundary_edges) == {"farfield", "aerofoil"}
+
+
+def test_bad_geometry_is_one_line_and_exit_code_2(tmp_path, naca):
+    doc = json.loads(naca.read_text())
+    doc["curves"][1]["points"][5] = doc["curves"][1]["points"][90]   # the aerofoil crosses itself
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(doc))
+    result = run("mesh", bad, "-o", tmp_path / "x.msh")
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "aerofoil" in lines[0], result.stderr
+    assert not (tmp_path / "x.msh").exists()
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["mesh", "missing.json", "-o", "x.msh"], "no such file"),
+    (["mesh", "{geometry}", "-o", "x.unknown"], "extension"),
+])
+def test_usage_errors_exit_2(tmp_path, naca, args, needle):
+    args = [a.replace("{geometry}", str(naca)) for a in args]
+    result = run(*args, cwd=tmp_path)
+    assert result.returncode == 2
+    assert needle in result.stderr.lower()
+
+
+def test_progress_bar_on_a_terminal(tmp_path, naca):
+    pty = pytest.importorskip("pty")
+    out = tmp_path / "m.msh"
+    leader, follower = pty.openpty()
+    proc = subprocess.Popen([*FROD, "mesh", str(naca), "-o", str(out)], stdin=subprocess.DEVNULL,
+                            stdout=subprocess.DEVNULL, stderr=follower)
+    os.close(follower)
+    chunks = []
+    while True:
+        try:
+            data = os.read(leader, 4096)
+        except OSError:
+            break
+        if not data:
+            break
+        chunks.append(data)
+    assert proc.wait(timeout=120) == 0
+    text = b"".join(chunks).decode()
+    assert "rows" in text and "nodes" in text and " s" in text
