@@ -80,5 +80,6 @@ def generate(geometry, engine: str = "frod", *, progress: ProgressCallback | Non
     mesh = Mesh(mesh.points, mesh.triangles, mesh.boundary_edges, mesh.curve_kinds,
                 mesh.cell_data, info)
     if progress is not None:
-        progress(Progress("done", nodes=mesh.n_points, triangles=mesh.n_triangles))
+        progress(Progress("done", rows=int(mesh.info.get("rows", 0)), nodes=mesh.n_points,
+                          triangles=mesh.n_triangles))
     return mesh
