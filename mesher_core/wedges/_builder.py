@@ -31,6 +31,9 @@ RAY_SHARE_OTHER = 0.8
 THICKNESS_SLACK = 0.25
 #: A column stops where its cells would be wider than this many isotropic spacings.
 SEAM_WIDTH = 2.0
+#: Where a layer thins between close bodies, its thickness changes by at most this much per
+#: unit length along the wall: an abrupt step would leave slivers at the step's corner.
+THICKNESS_SLOPE = 0.5
 
 
 @dataclass
@@ -100,6 +103,21 @@ def _mean_faces(points: np.ndarray, closed: bool) -> np.ndarray:
     h[-1] = d[-1]
     h[1:-1] = 0.5 * (d[1:] + d[:-1])
     return h
+
+
+def _limit_slope(thickness: np.ndarray, points: np.ndarray, closed: bool) -> np.ndarray:
+    """Lower thicknesses until neighbours differ by at most THICKNESS_SLOPE per length."""
+    t = thickness.copy()
+    step = np.linalg.norm(np.diff(points, axis=0, append=points[:1]), axis=1) * THICKNESS_SLOPE
+    n = len(t)
+    for _ in range(2 if closed else 1):
+        for i in range(1, n + (1 if closed else 0)):
+            j, k = i % n, i - 1
+            t[j] = min(t[j], t[k] + step[k])
+        for i in range(n - 2, -1 if not closed else -2, -1):
+            j, k = i % n, (i + 1) % n
+            t[j] = min(t[j], t[k] + step[j])
+    return t
 
 
 def _free_distance(origins: np.ndarray, normals: np.ndarray, own: np.ndarray,
@@ -172,7 +190,7 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
         free, stretched = _free_distance(base, normals, s.nodes, graph, stretched_segment,
                                          2.0 * layers.thickness)
         share = np.where(stretched, RAY_SHARE_STRETCHED, RAY_SHARE_OTHER)
-        thickness = np.minimum(layers.thickness, share * free)
+        thickness = _limit_slope(np.minimum(layers.thickness, share * free), base, s.closed)
         active = np.ones(len(s.nodes), dtype=bool)
         passive = np.zeros(len(s.nodes), dtype=bool)
         if not s.closed:
