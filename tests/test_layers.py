@@ -113,8 +113,9 @@ def test_layer_cells_keep_near_right_angles(meshes):
     assert np.mean(max_angle[layer] <= 100) >= 0.95
 
 
-@pytest.mark.xfail(strict=False, reason="issue 4 open: isotropic cells at the trailing edge and at "
-                   "the edge of the stretched rim reach about 159 degrees")
+@pytest.mark.xfail(strict=False, reason="issue 4 open: 7 isotropic cells exceed 130 degrees, two "
+                   "of them 151 degrees, where the wall's and the wake's layers meet at the "
+                   "trailing edge")
 def test_naca_wake_max_angle(meshes):
     max_angle = mc.cell_quality(meshes["naca0012-wake-ns"])["max_angle"]
     assert max_angle.max() <= 130 and (max_angle > 150).sum() == 0
@@ -145,7 +146,7 @@ def test_three_element_layers_on_every_element_and_never_shared(meshes, geometri
 
 @pytest.mark.xfail(strict=False, reason="issue 4 open: the page's law with this geometry's "
                    "longest wall face (H = 0.0179) gives K = 15, not the paper's 8 (H ~ 0.037); "
-                   "and isotropic cells near the flap reach 145 degrees")
+                   "and one isotropic cell near the slat reaches 148 degrees")
 def test_three_element_layer_count_and_max_angle(meshes):
     mesh = meshes["three-element-ns"]
     assert abs(mesh.info["layers"]["K"] - 8) <= 1

@@ -130,9 +130,11 @@ def _add_stretched_rim(tri: Triangulation, geometry: Geometry, graph: BoundaryGr
     """Background nodes at the edge of the stretched layer (algorithm page, step 4).
 
     Each initial triangle on a wall or wake face whose circumradius reaches the layer thickness
-    gets a node at that distance from the face, carrying the face's spacing: the isotropic
-    spacing then starts growing at the layer's edge rather than at the wall, so the isotropic
-    cells meet the outermost wedges at their size.
+    gets a node at that distance from the face. It carries the size of the outermost wedges
+    there, ``max(h, H)`` (``H`` the longest wall face, which the layer law grows the cells to):
+    the isotropic spacing then starts growing at the layer's edge rather than at the wall, so
+    the isotropic cells meet the outermost wedges at their size, and a trailing edge's fine
+    faces do not seed fine spots a layer thickness away.
     """
     delta = geometry.layers.thickness
     kinds = np.array([c.kind for c in geometry.curves])
@@ -142,6 +144,10 @@ def _add_stretched_rim(tri: Triangulation, geometry: Geometry, graph: BoundaryGr
     for (a, b), k in zip(graph.segments.tolist(), graph.segment_curve.tolist()):
         if kinds[k] in ("wall", "wake"):
             stretched[(a, b)] = stretched[(b, a)] = True
+    walls = graph.segments[kinds[graph.segment_curve] == "wall"]
+    if len(walls) == 0:
+        walls = graph.segments[kinds[graph.segment_curve] == "wake"]
+    longest = float(np.max(np.hypot(*(graph.points[walls[:, 1]] - graph.points[walls[:, 0]]).T)))
     centre, radius = _circumcircles(points, triangles)
     added = 0
     for t, corners in enumerate(triangles.tolist()):
@@ -155,7 +161,7 @@ def _add_stretched_rim(tri: Triangulation, geometry: Geometry, graph: BoundaryGr
             normal = np.array([-d[1], d[0]]) / np.hypot(*d)   # into this triangle (CCW)
             x, y = 0.5 * (pu + pv) + delta * normal
             if tri.insert_point(float(x), float(y)) >= 0:
-                h.append(0.5 * (h[u] + h[v]))
+                h.append(max(0.5 * (h[u] + h[v]), longest))
                 added += 1
     return added
 
