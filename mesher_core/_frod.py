@@ -6,6 +6,7 @@ from typing import Callable
 
 import numpy as np
 
+from ._baseline import boundary_edges
 from ._exceptions import MeshingCancelled, MeshLimitExceeded
 from ._geometry import Geometry
 from ._initial import initial_triangulation
@@ -54,6 +55,8 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
     from ._engine import Progress  # the engine module defines the public progress record
 
     background = build_background(geometry, exponent=spacing_exponent)
+    # The mesh starts from its own copy of the initial triangulation: the background keeps
+    # its repair and rim nodes, which are spacing samples, not mesh nodes.
     tri, graph = initial_triangulation(geometry)
     if progress is not None:
         progress(Progress("background", nodes=tri.n_vertices))
@@ -85,8 +88,7 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
     if wedges is not None:
         # The fronts started from the layer's protected edge; now the seam may flip to Delaunay.
         tri.reopen(wedges.outermost)
-    first_isotropic = n_before_rows
-    smoothed = smooth_isotropic_nodes(tri, first_isotropic, smoothing_sweeps)
+    smoothed = smooth_isotropic_nodes(tri, n_before_rows, smoothing_sweeps)
     slots = tri.triangle_ids()
     triangles = tri.slot_vertices(slots)
     layer = np.full(len(slots), -1, dtype=np.int64)
@@ -102,8 +104,7 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
     return Mesh(
         points=tri.points(),
         triangles=triangles,
-        boundary_edges={curve.name: graph.segments[graph.segment_curve == k]
-                        for k, curve in enumerate(geometry.curves)},
+        boundary_edges=boundary_edges(geometry),
         curve_kinds={c.name: c.kind for c in geometry.curves},
         cell_data=({"protected": protected} if wedges is None else
                    {"protected": protected, "layer": layer}),
