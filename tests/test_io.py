@@ -45,12 +45,13 @@ def _edge_set(edges) -> set[tuple[int, int]]:
 # ------------------------------------------------------------------ registry and paths
 
 def test_formats_registry_describes_every_writer():
-    assert set(FORMATS) == set(ALL_FORMATS)
+    # The solver formats (openfoam, su2) are tested in test_solver_outputs.py.
+    assert set(FORMATS) == set(ALL_FORMATS) | {"openfoam", "su2"}
     for name, info in FORMATS.items():
         assert isinstance(info, FormatInfo)
         assert info.name == name
         assert info.extension.startswith(".")
-        assert not info.binary
+        assert info.binary == (name == "openfoam")
     assert FORMATS["msh41"].extension == FORMATS["msh22"].extension == ".msh"
     assert FORMATS["json"].media_type == "application/json"
     assert FORMATS["vtu"].media_type == "application/xml"

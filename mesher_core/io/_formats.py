@@ -14,6 +14,8 @@ from .._mesh import Mesh
 from ._common import check_writable
 from ._gmsh import write_msh22, write_msh41
 from ._json import write_json
+from ._openfoam import write_openfoam
+from ._su2 import write_su2
 from ._vtk import write_legacy_vtk, write_vtu
 
 __all__ = ["FORMATS", "FormatInfo", "format_for_path", "mesh_to_bytes", "write_mesh"]
@@ -34,10 +36,11 @@ class FormatInfo:
     media_type : str
         MIME type to serve the file with. Gmsh and legacy VTK files have no registered
         type: they are ASCII text, so ``text/plain; charset=utf-8`` (browsers show them,
-        tools read them). A ``.vtu`` file is XML (``application/xml``).
+        tools read them). A ``.vtu`` file is XML (``application/xml``), an OpenFOAM case
+        a gzip-compressed tar (``application/gzip``).
     binary : bool
-        Whether the file holds bytes that are not text. False for every format here: the
-        ``.vtu`` writer stores its raw arrays base64-encoded inside the XML.
+        Whether the file holds bytes that are not text: only ``openfoam`` (the ``.vtu``
+        writer stores its raw arrays base64-encoded inside the XML).
     description : str
         One line for humans.
     """
@@ -59,6 +62,9 @@ FORMATS: dict[str, FormatInfo] = {
                       "VTK XML unstructured grid (base64 binary arrays)"),
     "vtk": FormatInfo("vtk", ".vtk", _TEXT, False, "VTK legacy ASCII, version 4.2"),
     "json": FormatInfo("json", ".json", "application/json", False, "frod.mesh/1 JSON"),
+    "openfoam": FormatInfo("openfoam", ".tar.gz", "application/gzip", True,
+                           "OpenFOAM polyMesh (ASCII), extruded one cell thick, as .tar.gz"),
+    "su2": FormatInfo("su2", ".su2", _TEXT, False, "SU2 native 2-D mesh (ASCII)"),
 }
 
 _WRITERS: dict[str, Callable[[Mesh, BinaryIO], None]] = {
@@ -67,9 +73,12 @@ _WRITERS: dict[str, Callable[[Mesh, BinaryIO], None]] = {
     "vtu": write_vtu,
     "vtk": write_legacy_vtk,
     "json": write_json,
+    "openfoam": write_openfoam,
+    "su2": write_su2,
 }
 
-_FORMAT_OF_EXTENSION = {".msh": "msh41", ".vtu": "vtu", ".vtk": "vtk", ".json": "json"}
+_FORMAT_OF_EXTENSION = {".msh": "msh41", ".vtu": "vtu", ".vtk": "vtk", ".json": "json",
+                        ".tar.gz": "openfoam", ".su2": "su2"}
 
 #: Buffer of the file a path target is written through (the writers emit many chunks).
 _FILE_BUFFER = 1 << 20
@@ -87,14 +96,15 @@ def format_for_path(path: PathLike) -> str:
     -------
     str
         A key of :data:`FORMATS`: ``.msh`` gives ``msh41``, ``.vtu`` ``vtu``, ``.vtk``
-        ``vtk`` and ``.json`` ``json``.
+        ``vtk``, ``.json`` ``json``, ``.tar.gz`` ``openfoam`` and ``.su2`` ``su2``.
 
     Raises
     ------
     ValueError
         For any other extension.
     """
-    suffix = Path(os.fspath(path)).suffix.lower()
+    name = Path(os.fspath(path)).name.lower()
+    suffix = ".tar.gz" if name.endswith(".tar.gz") else Path(name).suffix
     try:
         return _FORMAT_OF_EXTENSION[suffix]
     except KeyError:
