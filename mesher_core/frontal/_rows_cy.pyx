@@ -119,6 +119,8 @@ cdef class FrontalRows:
     cdef int hcap
     cdef unsigned long long levels_lo
     cdef unsigned long long levels_hi
+    cdef int level_min          # range of the grid levels in use this row
+    cdef int level_max
     cdef int* inserted
     cdef int n_inserted
     cdef int ins_cap
@@ -484,7 +486,7 @@ cdef class FrontalRows:
         cdef int level, s, q
         cdef double size, reach, lim, dx, dy
         cdef long long ix, iy, jx, jy, iy0, key
-        for level in range(-64, 64):
+        for level in range(self.level_min, self.level_max + 1):
             if level < 0:
                 if not ((self.levels_lo >> (<unsigned long long>(-level - 1))) & 1):
                     continue
@@ -538,6 +540,10 @@ cdef class FrontalRows:
             self.levels_lo |= (1ULL << (<unsigned long long>(-level - 1)))
         else:
             self.levels_hi |= (1ULL << (<unsigned long long>level))
+        if level < self.level_min:
+            self.level_min = level
+        if level > self.level_max:
+            self.level_max = level
 
     cdef int reserve_new(self, int n) noexcept nogil:
         cdef int cap
@@ -653,6 +659,8 @@ cdef class FrontalRows:
                     self.hkey[k] = -1
                 self.levels_lo = 0
                 self.levels_hi = 0
+                self.level_min = 64
+                self.level_max = -65
                 self.n_new = 0
                 for k in range(self.n_cand):
                     self.consider(self.cand[k])
