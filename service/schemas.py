@@ -33,7 +33,7 @@ __all__ = [
 #: Engines a job may ask for (``mesher_core.ENGINES``; fixed here so the API contract is too).
 EngineName = Literal["frod", "triangle"]
 #: Download formats (keys of ``mesher_core.FORMATS``).
-FormatName = Literal["msh41", "msh22", "vtu", "vtk", "json"]
+FormatName = Literal["msh41", "msh22", "vtu", "vtk", "json", "openfoam", "su2"]
 JobStatusName = Literal["queued", "running", "succeeded", "failed", "canceled"]
 ENGINE_NAMES: tuple[str, ...] = get_args(EngineName)
 FORMAT_NAMES: tuple[str, ...] = get_args(FormatName)

@@ -308,8 +308,9 @@ async def download_mesh(
     queue: QueueDep,
     principal: PrincipalDep,
     format: Annotated[FormatName | None, Query(
-        description="Gmsh MSH 4.1 or 2.2, VTK XML (`vtu`) or legacy (`vtk`), or JSON. Without "
-        "it the `Accept` header decides (default `msh41`).")] = None,
+        description="Gmsh MSH 4.1 or 2.2, VTK XML (`vtu`) or legacy (`vtk`), JSON, an "
+        "OpenFOAM polyMesh extruded one cell thick (`openfoam`, `.tar.gz`) or SU2 (`su2`). "
+        "Without it the `Accept` header decides (default `msh41`).")] = None,
     accept: Annotated[str | None, Header(include_in_schema=False)] = None,
 ) -> Response:
     """The finished mesh in the format asked for; 409 while the job has not succeeded."""
