@@ -21,8 +21,15 @@ install: $(STAMP)
 serve: $(STAMP)
 	$(VENV)/bin/frod serve --host 127.0.0.1 --port 8000
 
-test: $(STAMP)
+test: $(STAMP) solver-tools
 	$(PY) -m pytest -q
+
+# OpenFOAM's checkMesh and potentialFoam for tests/test_solver_outputs.py, from Debian's
+# openfoam package (binaries in /usr/bin; the tests point WM_PROJECT_DIR at /usr/share/openfoam,
+# which is all of its etc/bashrc they need). Needs root, as on the CI machine.
+solver-tools:
+	@command -v checkMesh >/dev/null 2>&1 || { apt-get update && \
+		DEBIAN_FRONTEND=noninteractive apt-get install -y openfoam; }
 
 bench: $(STAMP)
 	$(PY) bench/delaunay.py

@@ -42,7 +42,7 @@ from typing import BinaryIO, Callable
 import numpy as np
 
 from .._mesh import Mesh
-from ._common import boundary_lines
+from ._common import boundary_lines, check_writable
 from ._text import write_rows, write_text
 
 __all__ = ["DEFAULT_OPENFOAM_SPAN", "EMPTY_PATCH", "write_openfoam"]
@@ -328,8 +328,12 @@ def write_openfoam(mesh: Mesh, stream: BinaryIO,
     ValueError
         If ``span`` is not a positive finite number, the mesh has no triangles, an edge is
         shared by more than two triangles, the curves do not match the edge of the mesh as
-        described above, or a curve name is not an OpenFOAM word (or is ``frontAndBack``).
+        described above, a curve name is not an OpenFOAM word (or is ``frontAndBack``),
+        or the mesh fails :func:`~._common.check_writable`.
+    TypeError
+        If ``mesh`` is not a Mesh.
     """
+    check_writable(mesh)
     span = float(span)
     if not np.isfinite(span) or span <= 0:
         raise ValueError(f"span must be a positive finite length, got {span!r}")
