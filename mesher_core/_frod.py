@@ -92,11 +92,14 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
     slots = tri.triangle_ids()
     triangles = tri.slot_vertices(slots)
     layer = np.full(len(slots), -1, dtype=np.int64)
-    if wedges is not None:
-        for k, (slot, triple) in enumerate(zip(slots.tolist(), map(tuple, triangles.tolist()))):
-            entry = wedges.layer_of.get(slot)
-            if entry is not None and entry[1] == triple:
-                layer[k] = entry[0]
+    if wedges is not None and len(wedges.slots):
+        # which final triangles are still the wedges recorded in their slots
+        record = np.full(max(int(slots.max()), int(wedges.slots.max())) + 1, -1, dtype=np.int64)
+        record[wedges.slots] = np.arange(len(wedges.slots))
+        k = record[slots]
+        same = k >= 0
+        same[same] = np.all(wedges.corners[k[same]] == triangles[same], axis=1)
+        layer[same] = wedges.layers[k[same]]
     protected = (tri.flags(slots) & 2).astype(np.int8)
     if max_triangles is not None and len(triangles) > max_triangles:
         raise MeshLimitExceeded(f"the mesh has {len(triangles)} triangles, more than the "

@@ -117,6 +117,8 @@ cdef class FrontalRows:
     cdef int* hhead
     cdef int* hnext
     cdef int hcap
+    cdef int* hfilled           # the occupied slots, so a new row clears only those
+    cdef int n_filled
     cdef unsigned long long levels_lo
     cdef unsigned long long levels_hi
     cdef int level_min          # range of the grid levels in use this row
@@ -153,6 +155,8 @@ cdef class FrontalRows:
         self.hkey = NULL
         self.hhead = NULL
         self.hnext = NULL
+        self.hfilled = NULL
+        self.n_filled = 0
         self.inserted = NULL
         self.retry = NULL
         self.n_retry = self.retry_cap = 0
@@ -195,7 +199,7 @@ cdef class FrontalRows:
         free(self.good_key); free(self.good_value); free(self.vh)
         free(self.nx_); free(self.ny_); free(self.nr_); free(self.nhint); free(self.nstate)
         free(self.nvertex)
-        free(self.hkey); free(self.hhead); free(self.hnext); free(self.inserted)
+        free(self.hkey); free(self.hhead); free(self.hnext); free(self.hfilled); free(self.inserted)
         free(self.retry)
 
     cdef int push_candidate(self, int t) noexcept nogil:
@@ -462,20 +466,29 @@ cdef class FrontalRows:
             s = (s + 1) & mask
         return s
 
-    cdef int grid_reserve(self, int n) noexcept nogil:
-        cdef int cap = 64
-        cdef void* p
-        while cap < 2 * n:
-            cap *= 2
-        if cap > self.hcap:
-            free(self.hkey)
-            free(self.hhead)
-            self.hkey = <long long*>malloc(cap * sizeof(long long))
-            self.hhead = <int*>malloc(cap * sizeof(int))
-            if self.hkey == NULL or self.hhead == NULL:
-                return -1
-            self.hcap = cap
+    cdef int grid_resize(self, int cap) noexcept nogil:
+        """A fresh, empty table of ``cap`` slots (a power of two)."""
+        cdef int k
+        free(self.hkey)
+        free(self.hhead)
+        free(self.hfilled)
+        self.hkey = <long long*>malloc(cap * sizeof(long long))
+        self.hhead = <int*>malloc(cap * sizeof(int))
+        self.hfilled = <int*>malloc((cap // 2 + 1) * sizeof(int))
+        if self.hkey == NULL or self.hhead == NULL or self.hfilled == NULL:
+            self.hcap = 0
+            return -1
+        for k in range(cap):
+            self.hkey[k] = -1
+        self.hcap = cap
+        self.n_filled = 0
         return 0
+
+    cdef void grid_clear(self) noexcept nogil:
+        cdef int k
+        for k in range(self.n_filled):
+            self.hkey[self.hfilled[k]] = -1
+        self.n_filled = 0
 
     cdef int find_conflict(self, double px, double py, double r) noexcept nogil:
         """Index of a row node Q with |PQ| < min(r_P, r_Q), or -1.
@@ -517,8 +530,9 @@ cdef class FrontalRows:
                 ix += 1
         return -1
 
-    cdef void grid_add(self, int q) noexcept nogil:
-        cdef int exp2, level, s
+    cdef int grid_add(self, int q) noexcept nogil:
+        """Put row node q into its grid level; the table doubles when half full."""
+        cdef int exp2, level, s, k
         cdef double size
         cdef long long key
         frexp(self.nr_[q], &exp2)
@@ -532,8 +546,17 @@ cdef class FrontalRows:
                                 <long long>floor(self.ny_[q] / size))
         s = self.hash_slot(key)
         if self.hkey[s] != key:
+            if 2 * (self.n_filled + 1) > self.hcap:
+                if self.grid_resize(2 * self.hcap) != 0:
+                    return -1
+                for k in range(q):
+                    if self.grid_add(k) != 0:
+                        return -1
+                s = self.hash_slot(key)
             self.hkey[s] = key
             self.hhead[s] = -1
+            self.hfilled[self.n_filled] = s
+            self.n_filled += 1
         self.hnext[q] = self.hhead[s]
         self.hhead[s] = q
         if level < 0:
@@ -544,6 +567,7 @@ cdef class FrontalRows:
             self.level_min = level
         if level > self.level_max:
             self.level_max = level
+        return 0
 
     cdef int reserve_new(self, int n) noexcept nogil:
         cdef int cap
@@ -592,7 +616,9 @@ cdef class FrontalRows:
         self.nhint[q] = where
         self.nvertex[q] = A
         self.nstate[q] = 0
-        self.grid_add(q)
+        if self.grid_add(q) != 0:
+            self.failed += 1
+            self.nstate[q] = 1
 
     cdef void push_retry(self, int t) noexcept nogil:
         cdef void* p
@@ -652,11 +678,10 @@ cdef class FrontalRows:
         self.closing = closing
         with nogil:
             self.stamp += 1
-            if self.reserve_stamps() != 0 or self.grid_reserve(self.n_cand * 6 + 16) != 0:
+            if self.reserve_stamps() != 0 or (self.hcap == 0 and self.grid_resize(1024) != 0):
                 status = -1
             else:
-                for k in range(self.hcap):
-                    self.hkey[k] = -1
+                self.grid_clear()
                 self.levels_lo = 0
                 self.levels_hi = 0
                 self.level_min = 64

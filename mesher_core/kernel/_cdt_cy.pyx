@@ -1008,6 +1008,32 @@ cdef class Triangulation:
                 self.last_tri = t
                 break
 
+    def insert_each(self, points):
+        """Insert points one by one, in the given order, each walk starting where the last ended.
+
+        Returns, per point, its new vertex id or a negative ``InsertResult`` code; nothing is
+        stored for a refused point. For rows of nodes along a front, where the order is already
+        local and refusals are part of the method.
+        """
+        cdef double[:, ::1] pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
+        out = np.empty(pts.shape[0], dtype=np.int64)
+        cdef cnp.int64_t[::1] o = out
+        cdef Py_ssize_t i
+        cdef int r = 0, hint = self.last_tri
+        if self.n_live == 0:
+            raise TriangulationError("insert_points must create the triangulation first")
+        with nogil:
+            for i in range(pts.shape[0]):
+                r = self.insert(pts[i, 0], pts[i, 1], hint)
+                o[i] = r
+                if r >= 0:
+                    hint = self.vtri[r]
+                elif r == INSERT_NO_MEMORY:
+                    break
+        if r == INSERT_NO_MEMORY:
+            raise MemoryError("triangulation kernel ran out of memory")
+        return out
+
     def insert_point(self, double x, double y):
         """Insert one point; returns its vertex id, or a negative ``InsertResult`` code."""
         cdef int r

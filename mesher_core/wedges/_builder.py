@@ -43,9 +43,9 @@ class WedgeLayers:
     Attributes
     ----------
     law : LayerLaw
-    layer_of : dict
-        Triangle slot -> (layer index, vertex triple) of every wedge triangle; the triple tells
-        whether the slot still holds that triangle (reopened wedges may be re-triangulated).
+    slots, layers, corners : ndarray
+        Every wedge triangle's slot, layer index and vertex triple; the triple tells whether
+        the slot still holds that triangle (reopened wedges may be re-triangulated).
     rows : int
         Rows of wedges built.
     nodes : int
@@ -53,7 +53,9 @@ class WedgeLayers:
     """
 
     law: LayerLaw
-    layer_of: dict = field(default_factory=dict)
+    slots: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.int64))
+    layers: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.int64))
+    corners: np.ndarray = field(default_factory=lambda: np.empty((0, 3), dtype=np.int64))
     rows: int = 0
     nodes: int = 0
     strings: int = 0
@@ -201,7 +203,13 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
                        "face": _mean_faces(base, s.closed),
                        "d": np.zeros(len(s.nodes)), "scale": thickness / layers.thickness,
                        "active": active, "passive": passive, "normals": normals})
-    columns_top: dict[tuple[int, int], list] = {}
+    wedge_slots: list[np.ndarray] = []
+    wedge_corners: list[np.ndarray] = []
+    wedge_rows: list[np.ndarray] = []
+    top_pairs: list[np.ndarray] = []
+    top_base = [0]
+    for f in fronts:
+        f["top"] = np.full(len(f["ids"]), -1, dtype=np.int64)
     for row in range(law.n_layers + 2):
         inserted_any = False
         for fi, f in enumerate(fronts):
@@ -229,10 +237,8 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
                 top_width = _widths(new_pos, s.closed)
                 go &= top_width <= SEAM_WIDTH * spacing(new_pos)
             new_ids = np.full(len(pos), -1)
-            for i in np.flatnonzero(go):
-                vid = tri.insert_point(float(new_pos[i, 0]), float(new_pos[i, 1]))
-                if vid >= 0:
-                    new_ids[i] = vid
+            moving = np.flatnonzero(go)
+            new_ids[moving] = np.maximum(tri.insert_each(new_pos[moving]), -1)
             advanced = new_ids >= 0
             result.nodes += int(advanced.sum())
             inserted_any |= bool(advanced.any())
@@ -248,11 +254,14 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
                 whole = np.all(found >= 0, axis=1)
                 slots = found[whole].reshape(-1)
                 tri.protect(slots)
-                triples = tri.slot_vertices(slots).reshape(-1, 2, 3)
-                for q, (t1, t2), tv in zip(np.flatnonzero(both)[whole], found[whole], triples):
-                    result.layer_of[int(t1)] = (row, tuple(tv[0]))
-                    result.layer_of[int(t2)] = (row, tuple(tv[1]))
-                    columns_top[(fi, int(left[q]))] = [int(t1), int(t2)]
+                wedge_slots.append(slots)
+                wedge_corners.append(tri.slot_vertices(slots))
+                wedge_rows.append(np.full(len(slots), row, dtype=np.int64))
+                # the column's latest wedges, by the column's left node
+                columns = f["top"]
+                columns[left[both][whole]] = np.arange(len(slots) // 2) + top_base[0]
+                top_pairs.append(found[whole])
+                top_base[0] += len(slots) // 2
             f["d"] = np.where(advanced, f["d"] + v, f["d"])
             f["pos"] = np.where(advanced[:, None], new_pos, pos)
             f["ids"] = np.where(advanced, new_ids, f["ids"])
@@ -260,5 +269,11 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
         if not inserted_any:
             break
         result.rows = row + 1
-    result.outermost = [t for pair in columns_top.values() for t in pair]
+    if wedge_slots:
+        result.slots = np.concatenate(wedge_slots)
+        result.corners = np.concatenate(wedge_corners)
+        result.layers = np.concatenate(wedge_rows)
+        pairs = np.concatenate(top_pairs)
+        latest = np.concatenate([f["top"][f["top"] >= 0] for f in fronts])
+        result.outermost = pairs[latest].reshape(-1)
     return result
