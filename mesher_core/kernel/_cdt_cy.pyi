@@ -35,6 +35,8 @@ class Triangulation:
         protected triangle."""
     def remove_point(self, v: int) -> bool:
         """Remove an interior, unconstrained vertex with an unprotected fan; True if removed."""
+    def insert_each(self, points: ArrayLike) -> NDArray[np.int64]:
+        """Insert points one by one in order; new vertex ids or negative codes."""
     def move_point(self, v: int, x: float, y: float) -> bool:
         """Move an interior unconstrained vertex, keeping its id; False if refused."""
     def vertex_neighbours(self, v: int) -> NDArray[np.int64]:
