@@ -57,6 +57,10 @@ class Settings(BaseSettings):
         How job processes are started. ``forkserver`` forks each job from a clean server process
         that has the mesher already imported, so a job starts in milliseconds instead of the
         interpreter start-up time of ``spawn``.
+    examples_dir : Path or None
+        Folder of the example geometries ``GET /v1/examples`` lists (``*.json`` documents).
+        Default: the project's shared ``geometries`` folder when the service runs from a
+        checkout, else the copies packaged with the service.
     test_hook : str or None
         TEST ONLY. ``path/to/file.py:function`` of a replacement for ``mesher_core.generate`` run
         inside job processes, used by the test-suite to inject slow, crashing or uncooperative
@@ -78,6 +82,7 @@ class Settings(BaseSettings):
     cors_origins: Annotated[list[str], NoDecode] = Field(default_factory=list)
     max_wait_s: float = Field(default=60.0, ge=0, le=60)
     job_start_method: Literal["forkserver", "spawn"] = "forkserver"
+    examples_dir: Path | None = None
     test_hook: str | None = None
 
     @field_validator("api_keys", "cors_origins", mode="before")
