@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+import hashlib
+import io
 import json
 import logging
 import re
-from typing import Annotated, Any, AsyncIterator
+from typing import Annotated, Any, AsyncIterator, Literal
 
 import mesher_core
 from fastapi import APIRouter, Header, Query, Request, Response
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, JSONResponse, StreamingResponse
+from mesher_core.io import read_json_mesh, write_preview_svg
 
 from ..dependencies import JobIdDep, PrincipalDep, QueueDep, SettingsDep
 from ..problems import PROBLEM_MEDIA_TYPE, Problem
@@ -348,6 +351,69 @@ async def get_report(job_id: JobIdDep, queue: QueueDep, principal: PrincipalDep)
     except ResultCorrupted as exc:
         raise _corrupted(job) from exc
     return JSONResponse(report)
+
+
+def _zoom_target(zoom: str | None) -> str | tuple[float, ...] | None:
+    """``?zoom=``: a box when it is four comma separated numbers (curve names have no comma)."""
+    if zoom is None:
+        return None
+    parts = zoom.split(",")
+    if len(parts) == 4:
+        try:
+            return tuple(float(part) for part in parts)
+        except ValueError:
+            pass
+    return zoom
+
+
+def _render_preview(path: Any, color_by: str, zoom: str | None, width: int) -> bytes:
+    mesh = read_json_mesh(path)
+    buffer = io.BytesIO()
+    try:
+        write_preview_svg(mesh, buffer, color_by=color_by, zoom=_zoom_target(zoom), width=width)
+    except ValueError as exc:
+        raise Problem(422, "request-invalid", str(exc), title="Invalid request",
+                      errors=[{"in": "query", "name": "zoom", "pointer": "/zoom",
+                               "detail": str(exc)}]) from exc
+    return buffer.getvalue()
+
+
+@router.get("/{job_id}/preview.svg", summary="Get a picture of the mesh (SVG)",
+            responses={200: {"description": "The mesh with its boundary curves by name, cells "
+                             "coloured by a quality measure, and a legend. The nested "
+                             "`<svg id=\"mesh\">` has the framed world rectangle as viewBox.",
+                             "content": {"image/svg+xml": {"schema": {"type": "string"}}}},
+                       **_problem_responses(401, 404, 409, 422)})
+async def get_preview(
+    job_id: JobIdDep,
+    queue: QueueDep,
+    principal: PrincipalDep,
+    color_by: Annotated[Literal["max_angle", "min_angle", "area_ratio", "aspect_ratio"], Query(
+        description="The measure the cells are coloured by (`area_ratio`: a cell's largest "
+        "area ratio to a neighbour).")] = "max_angle",
+    zoom: Annotated[str | None, Query(
+        max_length=200, description="A curve name, to frame that curve with a margin "
+        "(`aerofoil`), or a box `x0,y0,x1,y1` to frame (a trailing edge: `0.9,-0.05,1.1,0.05`)."
+        " Without it the whole mesh.")] = None,
+    width: Annotated[int, Query(ge=200, le=4000, description="Width in pixels.")] = 1200,
+) -> Response:
+    """An SVG picture of a succeeded job's mesh, for pipelines and documents."""
+    job = _require_job(await run_in_threadpool(queue.get, job_id, principal))
+    if job.status != "succeeded":
+        raise _no_mesh(job)
+    try:
+        path = await run_in_threadpool(queue.mesh_file, job, "json")
+    except ResultCorrupted as exc:
+        raise _corrupted(job) from exc
+    svg = await run_in_threadpool(_render_preview, path, color_by, zoom, width)
+    checksum = job.result["files"]["mesh"]["sha256"]
+    variant = hashlib.sha256(f"{color_by}|{zoom}|{width}".encode()).hexdigest()[:8]
+    return Response(svg, media_type="image/svg+xml", headers={
+        "ETag": f'"{checksum[:32]}.svg.{variant}"',
+        "Cache-Control": "private, max-age=31536000, immutable",
+        # Opened on its own the picture is a document: it needs nothing, runs nothing.
+        "Content-Security-Policy": "default-src 'none'; frame-ancestors 'none'",
+        "X-Content-Type-Options": "nosniff"})
 
 
 def _sse(event: str, data: Any, event_id: int | None = None) -> str:
