@@ -17,7 +17,7 @@ from . import __version__
 from .middleware import BodySizeLimitMiddleware
 from .problems import PROBLEM_TYPE_BASE, PROBLEM_TYPES, Problem, install_problem_handlers
 from .queue import JobQueue, create_queue
-from .routers import health, mesh_jobs
+from .routers import examples, health, mesh_jobs, web
 from .settings import Settings
 
 __all__ = ["create_app"]
@@ -76,6 +76,8 @@ def create_app(settings: Settings | None = None, *, queue: JobQueue | None = Non
     install_problem_handlers(app)
     app.include_router(mesh_jobs.router)
     app.include_router(health.router)
+    app.include_router(examples.router)
+    app.include_router(web.router)
 
     @app.get(PROBLEM_TYPE_BASE + "{slug}", tags=["operations"], summary="Describe a problem type",
              include_in_schema=False)

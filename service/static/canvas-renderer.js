@@ -1,0 +1,111 @@
+// Canvas 2D mesh renderer, for browsers without WebGL 2.
+//
+// A full drawing culls the cells outside the view, fills the rest with one path per colour
+// bin, paints cells smaller than a pixel and a half as the pixel they fall in, and outlines
+// cells big enough for their edges to show. That takes up to a second for 10^6 cells, so
+// while the view moves the last drawing is shown moved and scaled instead (`quick`), and the
+// viewer asks for a full drawing once the view rests.
+
+export class CanvasRenderer {
+  constructor(canvas) {
+    this.kind = "2d";
+    this.canvas = canvas;
+    this.context = canvas.getContext("2d", { alpha: false });
+    this.snapshot = document.createElement("canvas");
+    this.snapshotView = null;
+    this.points = null;
+  }
+
+  setMesh(points, triangles) {
+    this.points = points;
+    this.triangles = triangles;
+    this.snapshotView = null;
+  }
+
+  setBins(bins, colours) {
+    this.bins = bins;
+    this.colours = colours.map(([r, g, b]) => `rgb(${Math.round(255 * r)} ${Math.round(255 * g)} ${Math.round(255 * b)})`);
+    this.snapshotView = null;
+  }
+
+  clear() {
+    this.points = null;
+    this.snapshotView = null;
+  }
+
+  /** Whether `quick` can stand in for a full drawing of `view`. */
+  canQuick(view) {
+    return Boolean(this.snapshotView && this.snapshotView.dpr === view.dpr);
+  }
+
+  /** The last full drawing, moved and scaled to `view`. */
+  quick(view) {
+    const ctx = this.context;
+    const from = this.snapshotView;
+    const k = view.scale / from.scale;
+    ctx.setTransform(1, 0, 0, 1, 0, 0);
+    ctx.fillStyle = "#fff";
+    ctx.fillRect(0, 0, this.canvas.width, this.canvas.height);
+    // Where the old drawing's top left corner lands in the new view, in device pixels.
+    const left = ((from.cx - from.width / 2 / from.scale - view.cx) * view.scale + view.width / 2) * view.dpr;
+    const top = (view.height / 2 - (from.cy + from.height / 2 / from.scale - view.cy) * view.scale) * view.dpr;
+    ctx.drawImage(this.snapshot, left, top, this.snapshot.width * k, this.snapshot.height * k);
+  }
+
+  draw(view, { edges = 1 } = {}) {
+    const ctx = this.context;
+    const { dpr } = view;
+    ctx.setTransform(1, 0, 0, 1, 0, 0);
+    ctx.fillStyle = "#fff";
+    ctx.fillRect(0, 0, this.canvas.width, this.canvas.height);
+    if (!this.points || !this.bins) return;
+    const scale = view.scale * dpr;
+    const ox = view.width / 2 * dpr - view.cx * scale;
+    const oy = view.height / 2 * dpr + view.cy * scale;
+    const width = this.canvas.width, height = this.canvas.height;
+    const bins = this.colours.length;
+    const fills = Array.from({ length: bins }, () => new Path2D());
+    const outlined = Array.from({ length: bins }, () => new Path2D());
+    const pixels = Array.from({ length: bins }, () => new Path2D());
+    const p = this.points, t = this.triangles, cellBins = this.bins;
+    const pixelSize = 1.5 * dpr, outlineSize = 6 * dpr;
+    for (let c = 0, m = t.length / 3; c < m; c++) {
+      const a = 2 * t[3 * c], b = 2 * t[3 * c + 1], d = 2 * t[3 * c + 2];
+      const x0 = ox + p[a] * scale, y0 = oy - p[a + 1] * scale;
+      const x1 = ox + p[b] * scale, y1 = oy - p[b + 1] * scale;
+      const x2 = ox + p[d] * scale, y2 = oy - p[d + 1] * scale;
+      const xmin = Math.min(x0, x1, x2), xmax = Math.max(x0, x1, x2);
+      const ymin = Math.min(y0, y1, y2), ymax = Math.max(y0, y1, y2);
+      if (xmax < 0 || ymax < 0 || xmin > width || ymin > height) continue;
+      const bin = cellBins[c];
+      const size = Math.max(xmax - xmin, ymax - ymin);
+      if (size < pixelSize) {
+        pixels[bin].rect(Math.floor((x0 + x1 + x2) / 3), Math.floor((y0 + y1 + y2) / 3), Math.ceil(pixelSize), Math.ceil(pixelSize));
+        continue;
+      }
+      const path = size >= outlineSize && edges > 0 ? outlined[bin] : fills[bin];
+      path.moveTo(x0, y0);
+      path.lineTo(x1, y1);
+      path.lineTo(x2, y2);
+      path.closePath();
+    }
+    ctx.lineJoin = "round";
+    for (let bin = 0; bin < bins; bin++) {
+      ctx.fillStyle = this.colours[bin];
+      ctx.strokeStyle = this.colours[bin];
+      ctx.lineWidth = 0.6 * dpr;
+      // A stroke of the fill colour closes the seams anti-aliasing leaves between cells.
+      ctx.fill(fills[bin]);
+      ctx.stroke(fills[bin]);
+      ctx.fill(pixels[bin]);
+      ctx.fill(outlined[bin]);
+    }
+    ctx.strokeStyle = `rgba(30, 30, 30, ${0.45 * edges})`;
+    ctx.lineWidth = 0.6 * dpr;
+    for (const path of outlined) ctx.stroke(path);
+    this.snapshot.width = width;
+    this.snapshot.height = height;
+    this.snapshot.getContext("2d").drawImage(this.canvas, 0, 0);
+    this.snapshotView = { ...view };
+  }
+}
