@@ -325,9 +325,10 @@ def exercise_container(report: dict[str, Any]) -> None:
         report["compilers_found"] = run(
             ["podman", "exec", name, "sh", "-c", "command -v gcc cc g++ c++ clang || true"],
             capture=True).stdout.split()
-        report["root_fs_writable"] = run(
-            ["podman", "exec", name, "sh", "-c", "touch /opt/frod/probe"],
-            check=False, capture=True).returncode == 0
+        # As root, so that only the read-only mount (not file ownership) can refuse the write.
+        probe = run(["podman", "exec", "--user", "root", name, "touch", "/opt/frod/probe"],
+                    check=False, capture=True)
+        report["root_fs_read_only"] = probe.returncode != 0 and "Read-only" in probe.stderr
 
         geometry = shared_geometry(GEOMETRY_NAME)
         started = time.monotonic()
