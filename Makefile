@@ -21,7 +21,7 @@ install: $(STAMP)
 serve: $(STAMP)
 	$(VENV)/bin/frod serve --host 127.0.0.1 --port 8000
 
-test: $(STAMP) solver-tools
+test: $(STAMP) solver-tools browser
 	$(PY) -m pytest -q
 
 # OpenFOAM's checkMesh and potentialFoam for tests/test_solver_outputs.py, from Debian's
@@ -30,6 +30,11 @@ test: $(STAMP) solver-tools
 solver-tools:
 	@command -v checkMesh >/dev/null 2>&1 || { apt-get update && \
 		DEBIAN_FRONTEND=noninteractive apt-get install -y openfoam; }
+
+# Debian's Chromium for the browser tests of the web front end (tests/test_web_browser.py).
+.PHONY: browser
+browser:
+	command -v chromium >/dev/null || (apt-get update && apt-get install -y chromium)
 
 bench: $(STAMP)
 	$(PY) bench/delaunay.py
