@@ -6,6 +6,10 @@
 // while the view moves the last drawing is shown moved and scaled instead (`quick`), and the
 // viewer asks for a full drawing once the view rests.
 
+// Cells at least this high on screen (CSS pixels) get outlines of these opacities.
+const OUTLINE_HEIGHTS = [3, 5, 8];
+const OUTLINE_ALPHAS = [0.12, 0.25, 0.4];
+
 export class CanvasRenderer {
   constructor(canvas) {
     this.kind = "2d";
@@ -65,10 +69,10 @@ export class CanvasRenderer {
     const width = this.canvas.width, height = this.canvas.height;
     const bins = this.colours.length;
     const fills = Array.from({ length: bins }, () => new Path2D());
-    const outlined = Array.from({ length: bins }, () => new Path2D());
     const pixels = Array.from({ length: bins }, () => new Path2D());
+    const outlines = OUTLINE_HEIGHTS.map(() => new Path2D());
     const p = this.points, t = this.triangles, cellBins = this.bins;
-    const pixelSize = 1.5 * dpr, outlineSize = 6 * dpr;
+    const pixelSize = 1.5 * dpr;
     for (let c = 0, m = t.length / 3; c < m; c++) {
       const a = 2 * t[3 * c], b = 2 * t[3 * c + 1], d = 2 * t[3 * c + 2];
       const x0 = ox + p[a] * scale, y0 = oy - p[a + 1] * scale;
@@ -83,11 +87,28 @@ export class CanvasRenderer {
         pixels[bin].rect(Math.floor((x0 + x1 + x2) / 3), Math.floor((y0 + y1 + y2) / 3), Math.ceil(pixelSize), Math.ceil(pixelSize));
         continue;
       }
-      const path = size >= outlineSize && edges > 0 ? outlined[bin] : fills[bin];
-      path.moveTo(x0, y0);
-      path.lineTo(x1, y1);
-      path.lineTo(x2, y2);
-      path.closePath();
+      const fill = fills[bin];
+      fill.moveTo(x0, y0);
+      fill.lineTo(x1, y1);
+      fill.lineTo(x2, y2);
+      fill.closePath();
+      if (edges > 0 && size >= OUTLINE_HEIGHTS[0] * dpr) {
+        // Edges darken with the cell's height on screen, so thin cells (stretched layers) and
+        // crowds of small ones do not merge into dark bands.
+        const twiceArea = Math.abs((x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0));
+        const longest = Math.sqrt(Math.max((x1 - x0) ** 2 + (y1 - y0) ** 2, (x2 - x1) ** 2 + (y2 - y1) ** 2,
+          (x0 - x2) ** 2 + (y0 - y2) ** 2));
+        const height = twiceArea / longest / dpr;
+        let level = -1;
+        while (level + 1 < OUTLINE_HEIGHTS.length && height >= OUTLINE_HEIGHTS[level + 1]) level++;
+        if (level >= 0) {
+          const outline = outlines[level];
+          outline.moveTo(x0, y0);
+          outline.lineTo(x1, y1);
+          outline.lineTo(x2, y2);
+          outline.closePath();
+        }
+      }
     }
     ctx.lineJoin = "round";
     for (let bin = 0; bin < bins; bin++) {
@@ -98,11 +119,12 @@ export class CanvasRenderer {
       ctx.fill(fills[bin]);
       ctx.stroke(fills[bin]);
       ctx.fill(pixels[bin]);
-      ctx.fill(outlined[bin]);
     }
-    ctx.strokeStyle = `rgba(30, 30, 30, ${0.45 * edges})`;
     ctx.lineWidth = 0.6 * dpr;
-    for (const path of outlined) ctx.stroke(path);
+    outlines.forEach((path, level) => {
+      ctx.strokeStyle = `rgba(30, 30, 30, ${OUTLINE_ALPHAS[level] * edges})`;
+      ctx.stroke(path);
+    });
     this.snapshot.width = width;
     this.snapshot.height = height;
     this.snapshot.getContext("2d").drawImage(this.canvas, 0, 0);

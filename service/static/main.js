@@ -361,6 +361,7 @@ async function compare() {
     const triangles = result.mesh.triangles.length / 3;
     $("compare-right-title").textContent = `${other}: ${formatNumber(triangles)} triangles`;
     $("compare-right-title").dataset.count = String(triangles);
+    $("compare-right-title").dataset.job = result.job.id;
     $("compare-status").textContent = "Same geometry, same colours; pan and zoom move both views.";
     renderComparison($("comparison"), [{ name: run.engine, report: run.report, job: run.job },
       { name: other, report: result.report, job: result.job }]);

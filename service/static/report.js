@@ -92,7 +92,7 @@ export function renderReport(container, report) {
 
 function layerSection(layers) {
   const perLayer = layers.per_layer || [];
-  const section = h("section", { class: "layers", id: "layers" },
+  const section = h("section", { class: "layers", id: "layer-report" },
     h("h3", {}, "Stretched layers"),
     h("p", { class: "note" }, `${formatNumber(layers.cells)} cells in ${perLayer.length} layers; `,
       `largest angle in the layers ${formatNumber(layers.max_angle)}°.`));
@@ -102,11 +102,12 @@ function layerSection(layers) {
   const growthChart = h("canvas", { class: "chart", id: "layers-growth", role: "img",
     "aria-label": "Growth ratio per layer" });
   section.append(h("figure", {}, aspectChart), h("figure", {}, growthChart),
-    table(["Layer", "Cells", "Aspect ratio, median (min – max)", "Height, median", "Growth", "Max angle"],
+    h("details", {}, h("summary", {}, `Figures of each of the ${perLayer.length} layers`),
+      table(["Layer", "Cells", "Aspect ratio, median (min – max)", "Height, median", "Growth", "Max angle"],
       perLayer.map((l) => [String(l.layer), formatNumber(l.cells),
         `${formatNumber(l.aspect_ratio_median)} (${formatNumber(l.aspect_ratio_min)} – ${formatNumber(l.aspect_ratio_max)})`,
         formatNumber(l.height_median), l.growth_ratio === null ? "–" : formatNumber(l.growth_ratio),
-        `${formatNumber(l.max_angle)}°`]), { class: "compact" }));
+        `${formatNumber(l.max_angle)}°`]), { class: "compact" })));
   const labels = perLayer.map((l) => String(l.layer));
   const every = Math.max(1, Math.round(labels.length / 12));
   drawBars(aspectChart, { labels, centred: true, labelEvery: every,

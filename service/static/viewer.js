@@ -140,25 +140,29 @@ export class MeshViewer {
     this.fit([box[0] - pad, box[1] - pad, box[2] + pad, box[3] + pad]);
   }
 
-  /** Zoom by `factor` keeping the world point under screen point (sx, sy) still. */
-  zoomAt(factor, sx, sy) {
+  /**
+   * Zoom by `factor` keeping the world point under screen point (sx, sy) still.
+   * `moving`: part of a continuous gesture (wheel, pinch), which may be drawn quickly.
+   */
+  zoomAt(factor, sx, sy, { moving = false } = {}) {
     const { width, height } = this.size;
     const { cx, cy, scale } = this.view;
     const wx = cx + (sx - width / 2) / scale, wy = cy - (sy - height / 2) / scale;
     const next = Math.min(Math.max(scale * factor, 1e-9), 1e12);
-    this.setView({ cx: wx - (sx - width / 2) / next, cy: wy + (sy - height / 2) / next, scale: next });
+    this.setView({ cx: wx - (sx - width / 2) / next, cy: wy + (sy - height / 2) / next, scale: next }, { moving });
   }
 
-  panBy(dx, dy) {
+  panBy(dx, dy, { moving = false } = {}) {
     const { cx, cy, scale } = this.view;
-    this.setView({ cx: cx - dx / scale, cy: cy + dy / scale, scale });
+    this.setView({ cx: cx - dx / scale, cy: cy + dy / scale, scale }, { moving });
   }
 
-  setView(view, { fromLink = false } = {}) {
+  /** Show `view`; a view reached by a jump (fit, zoom to a curve) is drawn in full at once. */
+  setView(view, { fromLink = false, moving = false } = {}) {
     this.view = { ...view };
-    this.redraw();
+    this.redraw({ full: !moving });
     if (!fromLink) {
-      for (const other of this.linked) other.setView(view, { fromLink: true });
+      for (const other of this.linked) other.setView(view, { fromLink: true, moving });
       this.onViewChange?.(this.view);
     }
   }
@@ -194,16 +198,20 @@ export class MeshViewer {
   paint() {
     const view = { ...this.view, ...this.size };
     const renderer = this.renderer;
-    if (renderer.kind === "2d" && !this.wantFull && renderer.canQuick(view) && this.mesh) {
+    const quick = renderer.kind === "2d" && !this.wantFull && renderer.canQuick(view) && this.mesh;
+    clearTimeout(this.fullDrawTimer);
+    if (quick) {
       renderer.quick(view);
-      clearTimeout(this.fullDrawTimer);
       this.fullDrawTimer = setTimeout(() => this.redraw({ full: true }), 150);
     } else {
       renderer.draw(view, { edges: this.showEdges ? 1 : 0 });
     }
+    this.container.dataset.frame = quick ? "quick" : "full";
     this.wantFull = false;
     this.paintOverlay();
+    // What is on screen, for tests and tools that wait for a drawing to be done.
     this.container.dataset.drawn = String(Number(this.container.dataset.drawn || 0) + 1);
+    this.container.dataset.paintedTriangles = this.mesh ? String(this.mesh.triangles.length / 3) : "0";
   }
 
   paintOverlay() {
@@ -264,7 +272,7 @@ export class MeshViewer {
       const rect = el.getBoundingClientRect();
       // Trackpads send many small deltas, wheels few large ones: scale by the delta.
       const factor = Math.exp(-event.deltaY * (event.deltaMode === 1 ? 0.05 : 0.0015));
-      this.zoomAt(factor, event.clientX - rect.left, event.clientY - rect.top);
+      this.zoomAt(factor, event.clientX - rect.left, event.clientY - rect.top, { moving: true });
     }, { passive: false });
     el.addEventListener("pointerdown", (event) => {
       el.setPointerCapture(event.pointerId);
@@ -279,7 +287,7 @@ export class MeshViewer {
         return;
       }
       if (this.pointers.size === 1) {
-        this.panBy(here[0] - before[0], here[1] - before[1]);
+        this.panBy(here[0] - before[0], here[1] - before[1], { moving: true });
       } else if (this.pointers.size === 2) {
         // Pinch: zoom by the change of the fingers' distance about their midpoint, and pan
         // by the midpoint's motion.
@@ -288,8 +296,8 @@ export class MeshViewer {
         const oldDistance = Math.hypot(before[0] - other[0], before[1] - other[1]);
         const newDistance = Math.hypot(here[0] - other[0], here[1] - other[1]);
         const mid = [(here[0] + other[0]) / 2, (here[1] + other[1]) / 2];
-        this.panBy((here[0] - before[0]) / 2, (here[1] - before[1]) / 2);
-        if (oldDistance > 0) this.zoomAt(newDistance / oldDistance, mid[0], mid[1]);
+        this.panBy((here[0] - before[0]) / 2, (here[1] - before[1]) / 2, { moving: true });
+        if (oldDistance > 0) this.zoomAt(newDistance / oldDistance, mid[0], mid[1], { moving: true });
       }
       this.pointers.set(event.pointerId, here);
     });
