@@ -2,6 +2,20 @@
 #   docker compose -f docker/compose.yaml up --build
 # The API is then on http://127.0.0.1:8000 (OpenAPI UI at /docs).
 # `--profile embedded` starts instead a single self-contained server (SQLite job store) on 8001.
+#
+# Settings from the environment (all optional):
+#   FROD_BASE_IMAGE      base image of the build (see docker/Dockerfile, ARG BASE)
+#   FROD_PIP_CERT        PEM text of extra CA certificates for pip in the build:
+#                        FROD_PIP_CERT="$(cat corporate-ca.pem)" (not PIP_CERT, which may already
+#                        name a file on the host that the build does not have)
+#   FROD_PIP_INDEX_URL   package index for the build
+#   FROD_REDIS_IMAGE     Redis image (default redis:7-alpine); docker/redis.Dockerfile makes one
+#                        from Debian's redis-server where no registry is reachable
+#   FROD_API_PORT, FROD_EMBEDDED_PORT   loopback ports published for the API (8000, 8001)
+#
+# Podman: `podman-compose` 1.0 runs this file (docker/container_test.py does, with
+# BUILDAH_FORMAT=docker so that the image keeps its HEALTHCHECK); it ignores `profiles`, so
+# name the services to start: `podman-compose -f docker/compose.yaml up -d redis api worker`.
 
 x-frod-image: &frod-image
   image: frod:latest
@@ -10,8 +24,9 @@ x-frod-image: &frod-image
     dockerfile: docker/Dockerfile
     args:
       BASE: ${FROD_BASE_IMAGE:-python:3.11-slim-bookworm}
-      PIP_CERT: ${PIP_CERT:-}
-  init: true
+      PIP_CERT: ${FROD_PIP_CERT:-}
+      PIP_INDEX_URL: ${FROD_PIP_INDEX_URL:-}
+  # No `init: true`: the image's entrypoint is tini, which reaps the job processes.
   restart: unless-stopped
   read_only: true
   tmpfs:
@@ -28,8 +43,10 @@ x-frod-rq-env: &frod-rq-env
 
 services:
   redis:
-    image: redis:7-alpine
-    command: ["redis-server", "--appendonly", "yes"]
+    image: ${FROD_REDIS_IMAGE:-redis:7-alpine}
+    # Protected mode off as in the official image (Debian's redis-server keeps it on): Redis is
+    # reachable only on the compose network, from the api and worker containers.
+    command: ["redis-server", "--appendonly", "yes", "--protected-mode", "no"]
     volumes:
       - redis-data:/data
     healthcheck:
@@ -47,7 +64,7 @@ services:
       FROD_CORS_ORIGINS: ${FROD_CORS_ORIGINS:-}
       FROD_MAX_BODY_BYTES: ${FROD_MAX_BODY_BYTES:-16777216}
     ports:
-      - "127.0.0.1:8000:8000"
+      - "127.0.0.1:${FROD_API_PORT:-8000}:8000"
     volumes:
       - api-cache:/var/lib/frod   # converted downloads only: results live in Redis
     depends_on:
@@ -77,7 +94,7 @@ services:
       FROD_BACKEND: embedded
       FROD_MAX_CONCURRENT_JOBS: ${FROD_MAX_CONCURRENT_JOBS:-2}
     ports:
-      - "127.0.0.1:8001:8000"
+      - "127.0.0.1:${FROD_EMBEDDED_PORT:-8001}:8000"
     volumes:
       - frod-data:/var/lib/frod
 
