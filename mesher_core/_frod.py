@@ -55,6 +55,13 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
     from ._engine import Progress  # the engine module defines the public progress record
 
     background = build_background(geometry, exponent=spacing_exponent)
+    if max_triangles is not None:
+        # a lower bound (the mean spacing of each background triangle overstates h): when
+        # even that is over budget, fail now instead of after the first rows
+        estimate = background.estimated_triangles()
+        if estimate > max_triangles:
+            raise MeshLimitExceeded(f"the mesh would need about {estimate:.3g} triangles, more "
+                                    f"than the limit of {max_triangles}")
     # The mesh starts from its own copy of the initial triangulation: the background keeps
     # its repair and rim nodes, which are spacing samples, not mesh nodes.
     tri, graph = initial_triangulation(geometry)
@@ -66,8 +73,11 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
         if progress is not None:
             progress(Progress("wedges", rows=wedges.rows, nodes=tri.n_vertices))
     n_before_rows = tri.n_vertices
-    rows = FrontalRows(tri, background.spacing, geometry.tolerance,
-                       [curve.kind != "farfield" for curve in geometry.curves])
+    frontal = [curve.kind != "farfield" for curve in geometry.curves]
+    if not any(frontal):
+        # a domain bounded by far fields only: its far field has to start the fronts
+        frontal = [True] * len(frontal)
+    rows = FrontalRows(tri, background.spacing, geometry.tolerance, frontal)
     closing = False
     while rows.rows < MAX_ROWS:
         if should_cancel is not None and should_cancel():

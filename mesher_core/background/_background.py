@@ -16,6 +16,7 @@ import numpy as np
 from .._geometry import BoundaryGraph, Geometry
 from .._initial import initial_triangulation
 from ..kernel._cdt_cy import Triangulation
+from ..wedges._law import longest_wall_face
 from ._spacing_cy import GRADIENT_LIMIT, SpacingField
 
 __all__ = ["Background", "boundary_spacing", "build_background", "limit_gradient"]
@@ -51,6 +52,20 @@ class Background:
     repair_nodes: int
     unrepaired: int
     mean_gradient: float
+
+    def estimated_triangles(self) -> float:
+        """About how many triangles an isotropic mesh of this spacing has.
+
+        An equilateral triangle of side h covers sqrt(3)/4 h^2; each background triangle
+        contributes its area over that, with h the mean of its corners'.
+        """
+        points = self.triangulation.points()
+        triangles = self.triangulation.triangles()
+        a, b, c = (points[triangles[:, k]] for k in range(3))
+        area = 0.5 * np.abs((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1])
+                            - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
+        h = self.h[triangles].mean(axis=1)
+        return float(np.sum(area / (np.sqrt(3.0) / 4.0 * h * h)))
 
 
 def boundary_spacing(graph: BoundaryGraph) -> np.ndarray:
@@ -144,10 +159,9 @@ def _add_stretched_rim(tri: Triangulation, geometry: Geometry, graph: BoundaryGr
     for (a, b), k in zip(graph.segments.tolist(), graph.segment_curve.tolist()):
         if kinds[k] in ("wall", "wake"):
             stretched[(a, b)] = stretched[(b, a)] = True
-    walls = graph.segments[kinds[graph.segment_curve] == "wall"]
-    if len(walls) == 0:
-        walls = graph.segments[kinds[graph.segment_curve] == "wake"]
-    longest = float(np.max(np.hypot(*(graph.points[walls[:, 1]] - graph.points[walls[:, 0]]).T)))
+    longest = longest_wall_face(kinds, graph)
+    if longest is None:
+        return 0
     centre, radius = _circumcircles(points, triangles)
     added = 0
     for t, corners in enumerate(triangles.tolist()):

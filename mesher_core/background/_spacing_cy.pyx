@@ -85,6 +85,14 @@ cdef class SpacingField:
         cx = self.bg.xy[2 * c]
         cy = self.bg.xy[2 * c + 1]
         det = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+        if det == 0.0:
+            # a background triangle too thin for double precision: take its corners' mean
+            self.grad_x = 0.0
+            self.grad_y = 0.0
+            value = (self.h[a] + self.h[b] + self.h[c]) / 3.0
+            if self.exponent != 1.0:
+                value = pow(value, 1.0 / self.exponent)
+            return self.limit_growth(value, x, y, a, b, c)
         l1 = ((x - ax) * (cy - ay) - (y - ay) * (cx - ax)) / det
         l2 = ((bx - ax) * (y - ay) - (by - ay) * (x - ax)) / det
         # clamp: points on an edge may come out a hair outside by round-off
@@ -138,7 +146,7 @@ cdef class SpacingField:
         """h at each of the (N, 2) points."""
         pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
         out = np.empty(pts.shape[0])
-        cdef double[:, ::1] p = pts
+        cdef const double[:, ::1] p = pts
         cdef double[::1] o = out
         cdef Py_ssize_t i
         with nogil:
@@ -150,7 +158,7 @@ cdef class SpacingField:
         """(N, 2) spacing gradient at the points."""
         pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
         out = np.empty((pts.shape[0], 2))
-        cdef double[:, ::1] p = pts
+        cdef const double[:, ::1] p = pts
         cdef double[:, ::1] o = out
         cdef Py_ssize_t i
         with nogil:

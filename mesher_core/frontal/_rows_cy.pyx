@@ -10,7 +10,7 @@ a row can hold the next row's frontal edges, so each row only looks there.
 
 from libc.stdlib cimport malloc, realloc, free
 from libc.string cimport memset
-from libc.math cimport sqrt, floor, frexp, ldexp
+from libc.math cimport sqrt, floor, frexp, ldexp, isfinite
 import numpy as np
 cimport numpy as cnp
 
@@ -590,8 +590,16 @@ cdef class FrontalRows:
         return 0
 
     cdef void add_candidate(self, double px, double py, int hint, int A, int B) noexcept nogil:
-        cdef double r = self.a * self.spacing.at(px, py)
+        cdef double r
         cdef int where, q
+        if not (isfinite(px) and isfinite(py)):
+            # round-off on a degenerate sliver of the initial triangulation
+            self.failed += 1
+            return
+        r = self.a * self.spacing.at(px, py)
+        if not (isfinite(r) and r > 0.0):
+            self.failed += 1
+            return
         if not self.spacing_ok(px, py, r, hint, A, B, &where):
             self.discarded += 1
             return

@@ -9,7 +9,7 @@ turn into :class:`mesher_core.TriangulationError`.
 
 from libc.stdlib cimport malloc, realloc, free
 from libc.string cimport memset
-from libc.math cimport sqrt
+from libc.math cimport sqrt, isfinite
 import numpy as np
 cimport numpy as cnp
 
@@ -333,6 +333,8 @@ cdef class Triangulation:
 
     cdef int insert(self, double x, double y, int start) noexcept nogil:
         cdef int r
+        if not (isfinite(x) and isfinite(y)):
+            return INSERT_OUTSIDE
         if self.reserve_vertices(self.nv + 1) != 0:
             return INSERT_NO_MEMORY
         self.xy[2 * self.nv] = x
@@ -810,7 +812,8 @@ cdef class Triangulation:
         spatial_sort : bool
             Insert along a Hilbert curve (fast walks); the returned ids refer to input order.
         """
-        cdef cnp.ndarray[cnp.float64_t, ndim=2, mode="c"] pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
+        arr = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
+        cdef const double[:, ::1] pts = arr
         cdef Py_ssize_t n = pts.shape[0], i
         cdef cnp.ndarray[cnp.int64_t, ndim=1] order
         cdef cnp.ndarray[cnp.int64_t, ndim=1] ids = np.full(n, -1, dtype=np.int64)
@@ -818,9 +821,9 @@ cdef class Triangulation:
         cdef Py_ssize_t k
         if n == 0:
             return ids
-        if not np.all(np.isfinite(pts)):
+        if not np.all(np.isfinite(arr)):
             raise TriangulationError("points must be finite")
-        order = hilbert_order(pts) if spatial_sort else np.arange(n, dtype=np.int64)
+        order = hilbert_order(arr) if spatial_sort else np.arange(n, dtype=np.int64)
         base = self.nv
         if self.reserve_vertices(base + n) != 0:
             raise MemoryError("triangulation kernel ran out of memory")
@@ -926,8 +929,8 @@ cdef class Triangulation:
             With attributes ``segment`` (index), ``reason`` (``"crosses"``, ``"touches"``,
             ``"blocked"``, ``"stuck"``) and ``other`` (the crossed curve id or the vertex touched).
         """
-        cdef cnp.ndarray[cnp.int64_t, ndim=2] segs = np.ascontiguousarray(segments, dtype=np.int64).reshape(-1, 2)
-        cdef cnp.ndarray[cnp.int64_t, ndim=1] cids = np.ascontiguousarray(curve_ids, dtype=np.int64).reshape(-1)
+        cdef const cnp.int64_t[:, ::1] segs = np.ascontiguousarray(segments, dtype=np.int64).reshape(-1, 2)
+        cdef const cnp.int64_t[::1] cids = np.ascontiguousarray(curve_ids, dtype=np.int64).reshape(-1)
         cdef Py_ssize_t s
         cdef int r = 0
         if segs.shape[0] != cids.shape[0]:
@@ -1015,7 +1018,7 @@ cdef class Triangulation:
         stored for a refused point. For rows of nodes along a front, where the order is already
         local and refusals are part of the method.
         """
-        cdef double[:, ::1] pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
+        cdef const double[:, ::1] pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
         out = np.empty(pts.shape[0], dtype=np.int64)
         cdef cnp.int64_t[::1] o = out
         cdef Py_ssize_t i
@@ -1100,7 +1103,7 @@ cdef class Triangulation:
         Returns an (Q, 2) array of triangle slot ids (-1 where fewer than two were found): the
         stretched wedges are such quads, split by one diagonal, that must be protected.
         """
-        cdef cnp.int64_t[:, ::1] q = np.ascontiguousarray(quads, dtype=np.int64).reshape(-1, 4)
+        cdef const cnp.int64_t[:, ::1] q = np.ascontiguousarray(quads, dtype=np.int64).reshape(-1, 4)
         out = np.full((q.shape[0], 2), -1, dtype=np.int64)
         cdef cnp.int64_t[:, ::1] o = out
         cdef Py_ssize_t r
@@ -1261,7 +1264,7 @@ cdef class Triangulation:
         return True
 
 
-cdef inline bint _in4(int v, cnp.int64_t[:, ::1] q, Py_ssize_t r):
+cdef inline bint _in4(int v, const cnp.int64_t[:, ::1] q, Py_ssize_t r):
     return v == q[r, 0] or v == q[r, 1] or v == q[r, 2] or v == q[r, 3]
 
 

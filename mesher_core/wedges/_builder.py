@@ -17,7 +17,7 @@ import numpy as np
 
 from .._geometry import BoundaryGraph, Geometry
 from ..kernel._cdt_cy import Triangulation
-from ._law import LayerLaw
+from ._law import LayerLaw, longest_wall_face
 from ._strings import String, build_strings
 
 __all__ = ["WedgeLayers", "build_wedges", "RAY_SHARE_STRETCHED", "RAY_SHARE_OTHER"]
@@ -173,11 +173,10 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
     """
     layers = geometry.layers
     kinds = np.array([c.kind for c in geometry.curves])
-    wall_faces = graph.segments[np.isin(kinds[graph.segment_curve], ["wall"])]
-    if len(wall_faces) == 0:
-        wall_faces = graph.segments[np.isin(kinds[graph.segment_curve], ["wake"])]
-    longest = float(np.max(np.linalg.norm(graph.points[wall_faces[:, 1]]
-                                          - graph.points[wall_faces[:, 0]], axis=1)))
+    longest = longest_wall_face(kinds, graph)
+    if longest is None:
+        # nothing to grow layers on: the mesh is isotropic
+        return WedgeLayers(LayerLaw(layers.thickness, layers.max_aspect_ratio, 0.0, layers.law))
     law = LayerLaw(layers.thickness, layers.max_aspect_ratio, longest, layers.law)
     result = WedgeLayers(law)
     if law.n_layers == 0:

@@ -7,7 +7,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["LayerLaw"]
+__all__ = ["LayerLaw", "longest_wall_face"]
+
+
+def longest_wall_face(kinds, graph) -> float | None:
+    """``H``: the longest wall face (wake faces when there is no wall); None without either."""
+    kinds = np.asarray(kinds)
+    for kind in ("wall", "wake"):
+        faces = graph.segments[kinds[graph.segment_curve] == kind]
+        if len(faces):
+            return float(np.max(np.linalg.norm(graph.points[faces[:, 1]]
+                                               - graph.points[faces[:, 0]], axis=1)))
+    return None
 
 
 @dataclass(frozen=True)
