@@ -105,15 +105,19 @@ def _mean_gradient(points: np.ndarray, triangles: np.ndarray, h: np.ndarray) -> 
 
 
 def _illicit(triangles: np.ndarray, membership: np.ndarray, pairs) -> np.ndarray:
-    """Triangles with an edge that joins the two curves of a disconnect pair."""
+    """Triangles with an edge that joins the two curves of a disconnect pair.
+
+    A node on both curves (a wake starting on its wall) joins nothing: its edges are the
+    curves' own, not a liaison across a gap.
+    """
     bad = np.zeros(len(triangles), dtype=bool)
     for i, j in pairs:
-        mi = membership[:, i]
-        mj = membership[:, j]
+        only_i = membership[:, i] & ~membership[:, j]
+        only_j = membership[:, j] & ~membership[:, i]
         for u, v in ((0, 1), (1, 2), (2, 0)):
             a = triangles[:, u]
             b = triangles[:, v]
-            bad |= (mi[a] & mj[b]) | (mj[a] & mi[b])
+            bad |= (only_i[a] & only_j[b]) | (only_j[a] & only_i[b])
     return bad
 
 
@@ -220,6 +224,8 @@ def build_background(geometry: Geometry, exponent: float = 1.0) -> Background:
                 unrepaired = int(bad.size)
                 break
             centre, radius = _circumcircles(points, triangles[bad])
+            radius = np.where(np.isfinite(radius) & np.all(np.isfinite(centre), axis=1),
+                              radius, -1.0)
             k = int(np.argmax(radius))
             corners = triangles[bad[k]]
             field = SpacingField(tri, np.asarray(h))
@@ -227,8 +233,13 @@ def build_background(geometry: Geometry, exponent: float = 1.0) -> Background:
             # The circumcentre is equidistant from the ill-connected curves; if it falls outside
             # the fluid (a very obtuse triangle), the centroid still breaks the connection.
             for x, y in (centre[k], points[corners].mean(axis=0)):
+                if not (np.isfinite(x) and np.isfinite(y)):
+                    continue
                 h_interp = float(field([[x, y]])[0])
-                h_new = max(min(h[c] for c in corners) + 0.5 * gradient * radius[k], h_interp)
+                h_new = max(min(h[c] for c in corners) + 0.5 * gradient * max(radius[k], 0.0),
+                            h_interp)
+                if not (np.isfinite(h_new) and h_new > 0):
+                    continue
                 v = tri.insert_point(float(x), float(y))
                 if v >= 0:
                     h.append(h_new)
