@@ -5,17 +5,19 @@
 #
 # Settings from the environment (all optional):
 #   FROD_BASE_IMAGE      base image of the build (see docker/Dockerfile, ARG BASE)
-#   FROD_PIP_CERT        PEM text of extra CA certificates for pip in the build:
-#                        FROD_PIP_CERT="$(cat corporate-ca.pem)" (not PIP_CERT, which may already
-#                        name a file on the host that the build does not have)
-#   FROD_PIP_INDEX_URL   package index for the build
 #   FROD_REDIS_IMAGE     Redis image (default redis:7-alpine); docker/redis.Dockerfile makes one
 #                        from Debian's redis-server where no registry is reachable
 #   FROD_API_PORT, FROD_EMBEDDED_PORT   loopback ports published for the API (8000, 8001)
+#   FROD_API_KEYS, FROD_CORS_ORIGINS    passed to the API when set (see service/settings.py)
+# Behind a TLS-inspecting proxy give pip its CA on the command line:
+#   docker compose -f docker/compose.yaml build --build-arg PIP_CERT="$(cat corporate-ca.pem)"
+# (and PIP_INDEX_URL=... for another index).
 #
 # Podman: `podman-compose` 1.0 runs this file (docker/container_test.py does, with
-# BUILDAH_FORMAT=docker so that the image keeps its HEALTHCHECK); it ignores `profiles`, so
-# name the services to start: `podman-compose -f docker/compose.yaml up -d redis api worker`.
+# BUILDAH_FORMAT=docker so that the image keeps its HEALTHCHECK). It ignores `profiles`, so name
+# the services to start (`podman-compose -f docker/compose.yaml up -d redis api worker`), and it
+# leaves `${VAR:-}` (an empty default) unreplaced, which is why optional settings are given as
+# bare names, passed through only when set.
 
 x-frod-image: &frod-image
   image: frod:latest
@@ -24,8 +26,6 @@ x-frod-image: &frod-image
     dockerfile: docker/Dockerfile
     args:
       BASE: ${FROD_BASE_IMAGE:-python:3.11-slim-bookworm}
-      PIP_CERT: ${FROD_PIP_CERT:-}
-      PIP_INDEX_URL: ${FROD_PIP_INDEX_URL:-}
   # No `init: true`: the image's entrypoint is tini, which reaps the job processes.
   restart: unless-stopped
   read_only: true
@@ -39,7 +39,7 @@ x-frod-rq-env: &frod-rq-env
   FROD_REDIS_URL: redis://redis:6379/0
   FROD_JOB_TIMEOUT_S: ${FROD_JOB_TIMEOUT_S:-600}
   FROD_MAX_TRIANGLES: ${FROD_MAX_TRIANGLES:-5000000}
-  FROD_API_KEYS: ${FROD_API_KEYS:-}
+  FROD_API_KEYS:
 
 services:
   redis:
@@ -61,7 +61,7 @@ services:
     command: ["serve", "--host", "0.0.0.0", "--port", "8000", "--workers", "2"]
     environment:
       <<: *frod-rq-env
-      FROD_CORS_ORIGINS: ${FROD_CORS_ORIGINS:-}
+      FROD_CORS_ORIGINS:
       FROD_MAX_BODY_BYTES: ${FROD_MAX_BODY_BYTES:-16777216}
     ports:
       - "127.0.0.1:${FROD_API_PORT:-8000}:8000"
@@ -79,7 +79,8 @@ services:
       replicas: 2          # concurrency of the rq backend = number of workers
     stop_grace_period: 30s # a warm shutdown lets the running job finish
     healthcheck:
-      test: ["CMD", "python", "-c", "import os, redis; redis.Redis.from_url(os.environ['FROD_REDIS_URL']).ping()"]
+      # A string (CMD-SHELL): podman-compose 1.0 consumes a list's "CMD" once per replica.
+      test: python -c "import os, redis; redis.Redis.from_url(os.environ['FROD_REDIS_URL']).ping()"
       interval: 15s
       timeout: 5s
       retries: 3
