@@ -46,11 +46,12 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 CACHE = Path(os.environ.get("FROD_CONTAINER_CACHE", ROOT / ".cache" / "container"))
 IMAGE = os.environ.get("FROD_CONTAINER_IMAGE", "localhost/frod:container-test")
+REDIS_IMAGE = "localhost/frod-redis:container-test"
 TEST_LABEL = "io.frod.container-test"
 GEOMETRY_NAME = "naca0012-euler"
 HOST_CA_BUNDLE = Path("/etc/ssl/certs/ca-certificates.crt")
 BUILD_CA_PATH = "/etc/ssl/certs/host-ca.crt"
-REQUIRED_TOOLS = {"podman": "podman", "runc": "runc", "debootstrap": "debootstrap"}
+REQUIRED_TOOLS = ("podman", "runc", "debootstrap")
 BASE_PACKAGES = ("python3", "python3-venv", "ca-certificates")
 # nofile/nproc limits that podman's defaults exceed on this machine; runc instead of crun.
 CONTAINERS_CONF_TEXT = """\
@@ -71,8 +72,8 @@ def log(message: str) -> None:
 
 
 def run(cmd: list[str], *, check: bool = True, capture: bool = False, timeout: float = 1800,
-        stdin: Any = None, quiet: bool = False, output: Path | None = None
-        ) -> subprocess.CompletedProcess:
+        stdin: Any = None, quiet: bool = False, output: Path | None = None,
+        env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
     """Run ``cmd`` with the podman settings in the environment, echoing it and its duration.
 
     Its output is captured (``capture``), written to the file ``output``, or else shown on
@@ -84,7 +85,8 @@ def run(cmd: list[str], *, check: bool = True, capture: bool = False, timeout: f
     sink = output.open("w") if output else None
     try:
         result = subprocess.run(
-            cmd, check=False, text=True, timeout=timeout, stdin=stdin, env=_podman_env(),
+            cmd, check=False, text=True, timeout=timeout, stdin=stdin,
+            env={**_podman_env(), **(env or {})},
             stdout=subprocess.PIPE if capture else (sink or sys.stderr),
             stderr=subprocess.PIPE if capture else (subprocess.STDOUT if sink else sys.stderr))
     finally:
@@ -111,9 +113,9 @@ def _podman_env() -> dict[str, str]:
 # Steps 1-2: tools and podman settings
 # ---------------------------------------------------------------------------------------------
 
-def ensure_tools() -> None:
-    """Install podman, runc and debootstrap with apt-get when one is missing."""
-    missing = [pkg for tool, pkg in REQUIRED_TOOLS.items() if shutil.which(tool) is None]
+def ensure_tools(tools: tuple[str, ...] = REQUIRED_TOOLS) -> None:
+    """Install the Debian packages of the ``tools`` (commands of the same name) when missing."""
+    missing = [tool for tool in tools if shutil.which(tool) is None]
     if not missing:
         return
     if os.geteuid() != 0 or shutil.which("apt-get") is None:
@@ -222,10 +224,40 @@ def host_pip_index() -> str | None:
     return url if url and url.startswith(("http://", "https://")) else None
 
 
-def build_image(base: str) -> float:
+def source_tree(which: str) -> Path:
+    """The tree to build from: the work tree as it is, or a snapshot of the last commit.
+
+    The snapshot (``git archive HEAD``, kept in the cache per commit) leaves out uncommitted
+    edits, which in a tree that several people edit at once may be half done.
+    """
+    if which == "worktree":
+        return ROOT
+    commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True,
+                            text=True, check=False).stdout.strip()
+    if not commit:
+        raise ContainerTestError(f"{ROOT} is not a git checkout: use --source worktree")
+    snapshot = CACHE / f"source-{commit[:12]}"
+    if not (snapshot / ".frod-complete").exists():
+        for old in CACHE.glob("source-*"):
+            shutil.rmtree(old, ignore_errors=True)
+        snapshot.mkdir(parents=True)
+        log(f"$ git archive HEAD | tar -x -C {snapshot}")
+        archive = subprocess.Popen(["git", "-C", str(ROOT), "archive", "HEAD"],
+                                   stdout=subprocess.PIPE)
+        try:
+            subprocess.run(["tar", "-x", "-C", str(snapshot)], stdin=archive.stdout, check=True)
+        finally:
+            archive.stdout.close()
+            if archive.wait() != 0:
+                raise ContainerTestError("git archive HEAD failed")
+        (snapshot / ".frod-complete").write_text(commit + "\n")
+    return snapshot
+
+
+def build_image(base: str, source: Path) -> float:
     cmd = ["podman", "build", "--format", "docker", "--network", "host", "--pull=never",
-           "--layers", "-f", str(ROOT / "docker/Dockerfile"),
-           "--ignorefile", str(ROOT / "docker/Dockerfile.dockerignore"),
+           "--layers", "-f", str(source / "docker/Dockerfile"),
+           "--ignorefile", str(source / "docker/Dockerfile.dockerignore"),
            "--build-arg", f"BASE={base}", "-t", IMAGE]
     if HOST_CA_BUNDLE.exists():
         cmd += ["--volume", f"{HOST_CA_BUNDLE}:{BUILD_CA_PATH}:ro",
@@ -234,7 +266,7 @@ def build_image(base: str) -> float:
     if index:
         cmd += ["--build-arg", f"PIP_INDEX_URL={index}"]
     started = time.monotonic()
-    run(cmd + [str(ROOT)], timeout=3600, output=CACHE / "build.log")
+    run(cmd + [str(source)], timeout=3600, output=CACHE / "build.log")
     return time.monotonic() - started
 
 
@@ -304,6 +336,37 @@ def read_msh(path: Path) -> dict[str, Any]:
         gmsh.finalize()
 
 
+def mesh_through(base_url: str, target: Path) -> dict[str, Any]:
+    """Submit the test geometry with ``Prefer: wait=60``, download its MSH 4.1 and read it back."""
+    geometry = shared_geometry(GEOMETRY_NAME)
+    started = time.monotonic()
+    status, headers, body = http("POST", base_url + "/v1/mesh-jobs", geometry.read_bytes(),
+                                 {"Content-Type": "application/json", "Prefer": "wait=60"},
+                                 timeout=75)
+    found: dict[str, Any] = {"submit": {"status": status,
+                                        "seconds": round(time.monotonic() - started, 2),
+                                        "location": headers.get("location")}}
+    if status not in (200, 201, 202):
+        raise ContainerTestError(f"POST /v1/mesh-jobs answered {status}: {body[:500]!r}")
+    job = json.loads(body)
+    found["job"] = {"status": job["status"], "result": job.get("result"),
+                    "error": job.get("error")}
+    if job["status"] != "succeeded":
+        raise ContainerTestError(f"job did not succeed: {json.dumps(job)[:1000]}")
+
+    status, headers, mesh = http("GET", base_url + job["links"]["mesh"]["msh41"], timeout=30)
+    target.write_bytes(mesh)
+    found["download"] = {"status": status, "bytes": len(mesh),
+                         "content_type": headers.get("content-type"),
+                         "content_disposition": headers.get("content-disposition"),
+                         "path": str(target)}
+    if status != 200:
+        raise ContainerTestError(f"mesh download answered {status}")
+    found["gmsh"] = read_msh(target)
+    found["geometry_curves"] = [c["name"] for c in json.loads(geometry.read_text())["curves"]]
+    return found
+
+
 def exercise_container(report: dict[str, Any]) -> None:
     port = free_port()
     name = f"frod-container-test-{port}"
@@ -330,32 +393,7 @@ def exercise_container(report: dict[str, Any]) -> None:
                     check=False, capture=True)
         report["root_fs_read_only"] = probe.returncode != 0 and "Read-only" in probe.stderr
 
-        geometry = shared_geometry(GEOMETRY_NAME)
-        started = time.monotonic()
-        status, headers, body = http("POST", base_url + "/v1/mesh-jobs", geometry.read_bytes(),
-                                     {"Content-Type": "application/json",
-                                      "Prefer": "wait=60"}, timeout=75)
-        report["submit"] = {"status": status, "seconds": round(time.monotonic() - started, 2),
-                            "location": headers.get("location")}
-        if status not in (200, 201, 202):
-            raise ContainerTestError(f"POST /v1/mesh-jobs answered {status}: {body[:500]!r}")
-        job = json.loads(body)
-        report["job"] = {"status": job["status"], "result": job.get("result"),
-                         "error": job.get("error")}
-        if job["status"] != "succeeded":
-            raise ContainerTestError(f"job did not succeed: {json.dumps(job)[:1000]}")
-
-        status, headers, mesh = http("GET", base_url + job["links"]["mesh"]["msh41"], timeout=30)
-        target = CACHE / f"{GEOMETRY_NAME}.msh"
-        target.write_bytes(mesh)
-        report["download"] = {"status": status, "bytes": len(mesh),
-                              "content_type": headers.get("content-type"),
-                              "content_disposition": headers.get("content-disposition"),
-                              "path": str(target)}
-        if status != 200:
-            raise ContainerTestError(f"mesh download answered {status}")
-        report["gmsh"] = read_msh(target)
-        report["geometry_curves"] = [c["name"] for c in json.loads(geometry.read_text())["curves"]]
+        report.update(mesh_through(base_url, CACHE / f"{GEOMETRY_NAME}.msh"))
     finally:
         stop_and_remove(name, report)
 
@@ -375,6 +413,82 @@ def stop_and_remove(name: str, report: dict[str, Any]) -> None:
     report["removed"] = run(["podman", "container", "exists", name], check=False).returncode != 0
 
 
+# ---------------------------------------------------------------------------------------------
+# Step 6: compose (api, two RQ workers, Redis)
+# ---------------------------------------------------------------------------------------------
+
+def local_extra_ca_certificates() -> str:
+    """PEM text of the CAs this machine adds to Debian's bundle (a TLS-inspecting proxy's)."""
+    folder = Path("/usr/local/share/ca-certificates")
+    return "".join(path.read_text() for path in sorted(folder.rglob("*.crt"))) \
+        if folder.is_dir() else ""
+
+
+def exercise_compose(base_image: str, source: Path, report: dict[str, Any]) -> None:
+    """Build and start ``docker/compose.yaml`` with podman-compose; mesh through its API."""
+    compose_file = str(source / "docker/compose.yaml")
+    project = "frod-container-test"
+    port = free_port()
+    section: dict[str, Any] = {"project": project, "port": port}
+    report["compose"] = section
+    started = time.monotonic()
+    run(["podman", "build", "--format", "docker", "--network", "host", "--pull=never",
+         "--build-arg", f"BASE={base_image}", "-f", str(source / "docker/redis.Dockerfile"),
+         "-t", REDIS_IMAGE, str(source / "docker")], output=CACHE / "redis-build.log")
+    section["redis_build_s"] = round(time.monotonic() - started, 1)
+    # BUILDAH_FORMAT keeps the HEALTHCHECK, which OCI images drop.
+    env = {"FROD_BASE_IMAGE": base_image, "FROD_REDIS_IMAGE": REDIS_IMAGE,
+           "FROD_API_PORT": str(port), "BUILDAH_FORMAT": "docker"}
+    compose = ["podman-compose", "-f", compose_file, "-p", project]
+    run(compose + ["down", "-v"], env=env, check=False, output=CACHE / "compose-down.log")
+    # podman-compose 1.0 cannot bind-mount the CA bundle into a build: the extra certificates
+    # travel as PEM text instead, the Dockerfile's other PIP_CERT form.
+    build_args = []
+    if local_extra_ca_certificates():
+        build_args += ["--build-arg", f"PIP_CERT={local_extra_ca_certificates()}"]
+    if host_pip_index():
+        build_args += ["--build-arg", f"PIP_INDEX_URL={host_pip_index()}"]
+    started = time.monotonic()
+    log(f"$ {' '.join(compose)} build --build-arg PIP_CERT=<PEM text> api")
+    run(compose + ["build", *build_args, "api"], env=env, output=CACHE / "compose-build.log",
+        timeout=3600, quiet=True)
+    section["build_s"] = round(time.monotonic() - started, 1)
+    try:
+        # Named services: podman-compose 1.0 ignores `profiles` and would start `embedded` too.
+        run(compose + ["up", "-d", "--no-build", "redis", "api", "worker"], env=env,
+            output=CACHE / "compose-up.log")
+        names = run(["podman", "ps", "--filter", f"label=io.podman.compose.project={project}",
+                     "--format", "{{.Names}}"], capture=True).stdout.split()
+        section["running"] = sorted(names)
+        api = next((n for n in names if "_api_" in n), None)
+        if api is None:
+            raise ContainerTestError(f"compose started no api container: {names}")
+        base_url = f"http://127.0.0.1:{port}"
+        section["ready_s"] = round(wait_ready(api, base_url), 2)
+        section["readyz"] = json.loads(http("GET", base_url + "/readyz")[2])
+        section.update(mesh_through(base_url, CACHE / f"{GEOMETRY_NAME}-compose.msh"))
+        # The RQ job id embeds the API's, and the worker that ran it logs it.
+        job_id = section["submit"]["location"].rsplit("/", 1)[-1]
+        section["workers_that_ran_the_job"] = []
+        for name in names:
+            if "_worker_" in name:
+                logs = run(["podman", "logs", name], capture=True, check=False)
+                if job_id in logs.stdout + logs.stderr:
+                    section["workers_that_ran_the_job"].append(name)
+    finally:
+        logs = []
+        for name in run(["podman", "ps", "-a", "--filter",
+                         f"label=io.podman.compose.project={project}", "--format",
+                         "{{.Names}}"], capture=True, check=False).stdout.split():
+            result = run(["podman", "logs", name], capture=True, check=False, quiet=True)
+            logs.append(f"==> {name} <==\n{result.stdout}{result.stderr}")
+        (CACHE / "compose.log").write_text("\n".join(logs))
+        run(compose + ["down", "-v"], env=env, check=False, output=CACHE / "compose-down.log")
+        section["left_behind"] = run(
+            ["podman", "ps", "-a", "-q", "--filter", f"label=io.podman.compose.project={project}"],
+            capture=True, check=False).stdout.split()
+
+
 def shared_geometry(name: str) -> Path:
     shared = Path(os.environ["FROD_SHARED"]) if os.environ.get("FROD_SHARED") else \
         ROOT.parent / "shared"
@@ -390,6 +504,12 @@ def shared_geometry(name: str) -> Path:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--report", type=Path, help="also write the JSON report to this file")
+    parser.add_argument("--source", choices=("head", "worktree"),
+                        default=os.environ.get("FROD_CONTAINER_SOURCE", "head"),
+                        help="build the last commit (default; $FROD_CONTAINER_SOURCE) or the "
+                             "work tree with its uncommitted changes")
+    parser.add_argument("--skip-compose", action="store_true",
+                        help="do not build and run docker/compose.yaml")
     parser.add_argument("--remove-image", action="store_true",
                         help="remove the built image afterwards (the base image is kept)")
     args = parser.parse_args(argv)
@@ -401,7 +521,9 @@ def main(argv: list[str] | None = None) -> int:
         write_containers_conf()
         report["base_image"], report["base_s"] = ensure_base_image()
         report["base_s"] = round(report["base_s"], 1)
-        report["build_s"] = round(build_image(report["base_image"]), 1)
+        source = source_tree(args.source)
+        report["source"] = str(source)
+        report["build_s"] = round(build_image(report["base_image"], source), 1)
         report["image_size"] = run(["podman", "image", "inspect", "--format", "{{.Size}}", IMAGE],
                                    capture=True).stdout.strip()
         report["healthcheck_in_image"] = run(
@@ -409,6 +531,9 @@ def main(argv: list[str] | None = None) -> int:
             capture=True).stdout.strip() not in ("", "null")
         remove_leftover_containers()
         exercise_container(report)
+        if not args.skip_compose:
+            ensure_tools(("podman-compose",))
+            exercise_compose(report["base_image"], source, report)
         if args.remove_image:
             run(["podman", "rmi", IMAGE], check=False)
     except (ContainerTestError, subprocess.TimeoutExpired, OSError) as error:
