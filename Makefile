@@ -42,6 +42,15 @@ bench: $(STAMP)
 openapi: $(STAMP)
 	$(PY) -m service.openapi_export openapi/openapi.json
 
+# Known vulnerabilities of the installed packages (pip-audit, against PyPI's advisories; needs
+# the network). The project itself is an editable install, not on PyPI: skipped.
+# AUDIT_FLAGS=--dry-run only lists what would be audited.
+AUDIT_FLAGS ?=
+.PHONY: audit
+audit: $(STAMP)
+	$(PY) -m pip_audit --version >/dev/null 2>&1 || $(PY) -m pip install --quiet pip-audit
+	$(PY) -m pip_audit --skip-editable --progress-spinner off $(AUDIT_FLAGS)
+
 clean:
 	rm -rf build $(VENV) mesher_core/**/*.so mesher_core/**/*.c
 

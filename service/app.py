@@ -7,6 +7,7 @@ Run it with ``frod serve`` (or ``python -m service serve``); tests and embedders
 from __future__ import annotations
 
 import logging
+import os
 from contextlib import asynccontextmanager
 from typing import AsyncIterator
 
@@ -14,10 +15,11 @@ from fastapi import FastAPI
 from fastapi.middleware.cors import CORSMiddleware
 
 from . import __version__
-from .middleware import BodySizeLimitMiddleware
+from .middleware import BodySizeLimitMiddleware, SecurityHeadersMiddleware
 from .problems import PROBLEM_TYPE_BASE, PROBLEM_TYPES, Problem, install_problem_handlers
 from .queue import JobQueue, create_queue
 from .routers import examples, health, mesh_jobs, web
+from .security import hashed_settings
 from .settings import Settings
 
 __all__ = ["create_app"]
@@ -40,7 +42,10 @@ def create_app(settings: Settings | None = None, *, queue: JobQueue | None = Non
     Parameters
     ----------
     settings : Settings, optional
-        Configuration; read from the ``FROD_*`` environment when omitted.
+        Configuration; read from the ``FROD_*`` environment when omitted (and then
+        ``FROD_API_KEYS`` is removed from the environment, so that job processes started
+        later do not inherit the keys). The app keeps a copy with the plain API keys replaced
+        by their digests.
     queue : JobQueue, optional
         Job queue to use instead of the one ``settings.backend`` names (it is started and
         stopped with the app).
@@ -50,7 +55,10 @@ def create_app(settings: Settings | None = None, *, queue: JobQueue | None = Non
     FastAPI
         The application; its job queue starts with the app's lifespan.
     """
-    settings = settings or Settings()
+    if settings is None:
+        settings = Settings()
+        os.environ.pop("FROD_API_KEYS", None)
+    settings = hashed_settings(settings)
     job_queue = queue or create_queue(settings)
 
     @asynccontextmanager
@@ -88,7 +96,7 @@ def create_app(settings: Settings | None = None, *, queue: JobQueue | None = Non
         return {"type": PROBLEM_TYPE_BASE + slug, "title": title, "description": description}
 
     # Order matters: the last added runs first. CORS must wrap the size limit so that even a
-    # 413 carries the CORS headers a browser needs to read it.
+    # 413 carries the CORS headers a browser needs to read it; the security headers wrap both.
     app.add_middleware(BodySizeLimitMiddleware, max_body_bytes=settings.max_body_bytes)
     if settings.cors_origins:
         app.add_middleware(
@@ -98,4 +106,5 @@ def create_app(settings: Settings | None = None, *, queue: JobQueue | None = Non
                            "If-None-Match", "Last-Event-ID"],
             expose_headers=["Location", "ETag", "Retry-After", "Preference-Applied",
                             "Idempotent-Replayed", "Link", "Content-Disposition"])
+    app.add_middleware(SecurityHeadersMiddleware)
     return app

@@ -51,10 +51,32 @@ def run_serve(argv: list[str]) -> int:
     except ValidationError as exc:
         print(f"frod serve: invalid configuration:\n{exc}", file=sys.stderr)
         return 2
+    _raise_open_file_limit()
+    # No Server header: it would only tell an attacker which software to look up.
     uvicorn.run("service.app:create_app", factory=True, host=args.host, port=args.port,
                 workers=args.workers, log_level=args.log_level, proxy_headers=True,
-                timeout_graceful_shutdown=10)
+                timeout_graceful_shutdown=10, server_header=False)
     return 0
+
+
+def _raise_open_file_limit(wanted: int = 65536) -> None:
+    """Lift the soft limit of open files towards the hard one.
+
+    Every connection is a file descriptor, and so is every pipe and database handle of the job
+    supervisor: with a soft limit of 1024, a thousand idle connections would leave no room to
+    start a job.
+    """
+    try:
+        import resource
+    except ImportError:  # not on POSIX: nothing to do
+        return
+    soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+    target = wanted if hard == resource.RLIM_INFINITY else min(wanted, hard)
+    if soft != resource.RLIM_INFINITY and soft < target:
+        try:
+            resource.setrlimit(resource.RLIMIT_NOFILE, (target, hard))
+        except (ValueError, OSError):
+            pass
 
 
 def run_worker(argv: list[str]) -> int:

@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-import hashlib
-import hmac
 import re
+from dataclasses import dataclass
 from typing import Annotated
 
 from fastapi import Depends, Path, Request
@@ -12,17 +11,21 @@ from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
 from .problems import Problem
 from .queue import JobQueue
+from .security import SAFE_METHODS, identify_key, key_table
 from .settings import Settings
 
 __all__ = [
     "ANONYMOUS",
+    "Caller",
     "JOB_ID_PATTERN",
     "JobIdDep",
     "PrincipalDep",
     "QueueDep",
     "SettingsDep",
+    "authenticate",
     "get_principal",
     "get_queue",
+    "get_request_principal",
     "get_settings",
 ]
 
@@ -49,9 +52,23 @@ SettingsDep = Annotated[Settings, Depends(get_settings)]
 QueueDep = Annotated[JobQueue, Depends(get_queue)]
 
 
-def get_principal(settings: SettingsDep, credentials: Annotated[
-        HTTPAuthorizationCredentials | None, Depends(_bearer)]) -> str:
-    """Who is calling: a digest of their API key, or :data:`ANONYMOUS` when keys are off.
+@dataclass(frozen=True)
+class Caller:
+    """Who is calling: the principal owning their jobs, and whether their key may only read."""
+
+    principal: str
+    read_only: bool = False
+
+
+_CHALLENGE = 'Bearer realm="frod"'
+
+
+def authenticate(settings: Settings,
+                 credentials: HTTPAuthorizationCredentials | None) -> Caller:
+    """The caller of a request with these credentials.
+
+    The offered key is hashed and its digest compared, in constant time, with the digest of
+    every configured key (:func:`service.security.identify_key`).
 
     Raises
     ------
@@ -59,26 +76,52 @@ def get_principal(settings: SettingsDep, credentials: Annotated[
         401 when keys are on and the request has no valid ``Authorization: Bearer`` key.
     """
     if not settings.auth_enabled:
-        return ANONYMOUS
-    challenge = {"WWW-Authenticate": 'Bearer realm="frod"'}
+        return Caller(ANONYMOUS)
     if credentials is None or credentials.scheme.lower() != "bearer":
         raise Problem(401, "unauthorized", "This server needs an API key: send "
                       "'Authorization: Bearer <key>'.", title="Authentication required",
-                      headers=challenge)
-    offered = credentials.credentials.encode("utf-8")
-    # Compare against every key so the time taken does not tell which one nearly matched.
-    matched = False
-    for key in settings.api_keys:
-        matched |= hmac.compare_digest(offered, key.get_secret_value().encode("utf-8"))
-    if not matched:
+                      headers={"WWW-Authenticate": _CHALLENGE})
+    key = identify_key(credentials.credentials, key_table(settings))
+    if key is None:
         raise Problem(401, "unauthorized", "The API key is not valid.",
                       title="Authentication required",
-                      headers={**challenge, "WWW-Authenticate": 'Bearer realm="frod", '
-                               'error="invalid_token"'})
-    return "key:" + hashlib.sha256(offered).hexdigest()[:32]
+                      headers={"WWW-Authenticate": _CHALLENGE + ', error="invalid_token"'})
+    return Caller(key.principal, read_only=key.read_only)
 
 
-PrincipalDep = Annotated[str, Depends(get_principal)]
+def get_principal(settings: SettingsDep, credentials: Annotated[
+        HTTPAuthorizationCredentials | None, Depends(_bearer)]) -> str:
+    """Who is calling: their key's account or digest, or :data:`ANONYMOUS` when keys are off.
+
+    Raises
+    ------
+    Problem
+        401 when keys are on and the request has no valid ``Authorization: Bearer`` key.
+    """
+    return authenticate(settings, credentials).principal
+
+
+def get_request_principal(request: Request, settings: SettingsDep, credentials: Annotated[
+        HTTPAuthorizationCredentials | None, Depends(_bearer)]) -> str:
+    """:func:`get_principal`, and a read-only key may only make safe (reading) requests.
+
+    Every route that takes :data:`PrincipalDep` is guarded this way, so a new route that
+    changes something is closed to read-only keys without having to say so.
+
+    Raises
+    ------
+    Problem
+        401 as for :func:`get_principal`; 403 when a read-only key asks for a change.
+    """
+    caller = authenticate(settings, credentials)
+    if caller.read_only and request.method not in SAFE_METHODS:
+        raise Problem(403, "key-read-only", f"This API key may only read; "
+                      f"{request.method} needs a key with the 'rw' scope.",
+                      title="Read-only API key")
+    return caller.principal
+
+
+PrincipalDep = Annotated[str, Depends(get_request_principal)]
 
 
 def get_job_id(job_id: Annotated[str, Path(description="Job id (22 URL-safe characters).",

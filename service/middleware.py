@@ -5,8 +5,9 @@ from __future__ import annotations
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from .problems import problem_response
+from .security import NON_HTML_CSP, SECURITY_HEADERS
 
-__all__ = ["BodySizeLimitMiddleware"]
+__all__ = ["BodySizeLimitMiddleware", "SecurityHeadersMiddleware", "add_security_headers"]
 
 _BODYLESS_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
 
@@ -84,3 +85,49 @@ class BodySizeLimitMiddleware:
         response = problem_response(status, slug, detail, instance=scope.get("path"),
                                     headers={"Connection": "close"}, **extra)
         await response(scope, receive, send)
+
+
+_CSP = b"content-security-policy"
+
+
+def add_security_headers(headers: list[tuple[bytes, bytes]]) -> list[tuple[bytes, bytes]]:
+    """``headers`` (raw ASGI pairs) with :data:`~service.security.SECURITY_HEADERS` added.
+
+    A header the response sets itself is left as it is. A response that is not an HTML page
+    and has no Content-Security-Policy gets one that allows nothing (the page routes set
+    their own policy).
+    """
+    present = {name.lower() for name, _ in headers}
+    extra = [(name.lower().encode("latin-1"), value.encode("latin-1"))
+             for name, value in SECURITY_HEADERS if name.lower().encode("latin-1") not in present]
+    if _CSP not in present:
+        content_type = next((value for name, value in headers
+                             if name.lower() == b"content-type"), b"")
+        if not content_type.lower().startswith(b"text/html"):
+            extra.append((_CSP, NON_HTML_CSP.encode("latin-1")))
+    return headers + extra if extra else headers
+
+
+class SecurityHeadersMiddleware:
+    """Add the security headers to every HTTP response (see :func:`add_security_headers`).
+
+    Parameters
+    ----------
+    app : ASGI application
+    """
+
+    def __init__(self, app: ASGIApp) -> None:
+        self.app = app
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+
+        async def send_with_headers(message: Message) -> None:
+            if message["type"] == "http.response.start":
+                message = {**message,
+                           "headers": add_security_headers(list(message.get("headers", [])))}
+            await send(message)
+
+        await self.app(scope, receive, send_with_headers)

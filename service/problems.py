@@ -20,6 +20,8 @@ from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import Match
 
+from .security import NON_HTML_CSP, SECURITY_HEADERS
+
 __all__ = [
     "PROBLEM_MEDIA_TYPE",
     "PROBLEM_TYPE_BASE",
@@ -59,14 +61,24 @@ PROBLEM_TYPES: dict[str, tuple[str, str]] = {
     "job-not-found": ("Job not found", "No job has this id (or it is someone else's)."),
     "job-start-failed": ("Job could not start", "The server could not start a job process."),
     "job-timeout": ("Job timed out", "The job ran longer than FROD_JOB_TIMEOUT_S."),
+    "json-too-deep": ("JSON nested too deeply", "The body is well-formed JSON, but nests arrays "
+                      "or objects deeper than the parser goes (a geometry needs four levels)."),
+    "key-read-only": ("Read-only API key", "The API key has the 'ro' scope: it may only read."),
     "malformed-json": ("Malformed JSON", "The body is not JSON."),
     "mesh-limit-exceeded": ("Mesh too large", "The mesh would have more triangles than "
                             "FROD_MAX_TRIANGLES."),
     "meshing-failed": ("Meshing failed", "The mesher refused the job."),
     "not-ready": ("Service Unavailable", "A readiness check failed."),
+    "queue-unavailable": ("Job queue unavailable", "The job store (Redis, or the database) "
+                          "cannot be reached; retry after `Retry-After` seconds."),
     "request-invalid": ("Invalid request", "A query parameter or header is invalid; see "
                         "`errors`."),
     "result-corrupted": ("Result corrupted", "A stored result fails its checksum."),
+    "storage-full": ("Insufficient storage", "The data folder is full: the job or file could "
+                     "not be stored, and nothing partial was kept."),
+    "too-many-jobs": ("Too many active jobs", "The API key already has "
+                      "FROD_MAX_ACTIVE_JOBS_PER_KEY jobs queued or running; retry after "
+                      "`Retry-After` seconds."),
     "triangulation-failed": ("Triangulation failed", "The kernel failed on valid input: a bug."),
     "unauthorized": ("Authentication required", "Send 'Authorization: Bearer <API key>'."),
     "unsupported-media-type": ("Unsupported media type", "The body must be application/json."),
@@ -198,14 +210,48 @@ async def _on_validation_error(request: Request, exc: Exception) -> JSONResponse
 
 async def _on_unhandled(request: Request, exc: Exception) -> JSONResponse:
     _log.error("unhandled error on %s %s", request.method, request.url.path, exc_info=exc)
+    # This answer is made outside every middleware (Starlette's outermost error handler), so
+    # it carries the security headers itself. Starlette raises the error again once it is
+    # sent, and the server then drops the connection: say so, or a client reusing it for its
+    # next request would see that one fail.
     return problem_response(500, "internal-error",
                             "The server met an unexpected error; it has been logged.",
-                            title="Internal server error", instance=request.url.path)
+                            title="Internal server error", instance=request.url.path,
+                            headers={**dict(SECURITY_HEADERS), "Connection": "close",
+                                     "Content-Security-Policy": NON_HTML_CSP})
+
+
+def _queue_problem(exc: Exception) -> Problem:
+    """The problem answering one of the job queue's own exceptions."""
+    from .queue import QueueUnavailable, StorageFull, TooManyActiveJobs
+
+    if isinstance(exc, TooManyActiveJobs):
+        return Problem(429, "too-many-jobs", f"This API key has {exc.active} jobs queued or "
+                       f"running; the limit is {exc.limit}. Retry when one has finished.",
+                       title="Too many active jobs", limit=exc.limit,
+                       headers={"Retry-After": str(exc.retry_after_s)})
+    if isinstance(exc, StorageFull):
+        _log.error("data folder full: %s", exc)
+        return Problem(507, "storage-full", f"The server's data folder is full ({exc}); "
+                       "nothing was stored. Retry later.", title="Insufficient storage",
+                       headers={"Retry-After": "30"})
+    assert isinstance(exc, QueueUnavailable)
+    _log.error("job queue unavailable: %s", exc)
+    return Problem(503, "queue-unavailable", "The job queue cannot be reached right now; "
+                   "retry later.", title="Job queue unavailable", headers={"Retry-After": "5"})
+
+
+async def _on_queue_error(request: Request, exc: Exception) -> JSONResponse:
+    return await _on_problem(request, _queue_problem(exc))
 
 
 def install_problem_handlers(app: FastAPI) -> None:
     """Make every error of ``app`` a problem document."""
+    from .queue import QueueUnavailable, StorageFull, TooManyActiveJobs
+
     app.add_exception_handler(Problem, _on_problem)
     app.add_exception_handler(StarletteHTTPException, _on_http_exception)
     app.add_exception_handler(RequestValidationError, _on_validation_error)
+    for queue_error in (QueueUnavailable, StorageFull, TooManyActiveJobs):
+        app.add_exception_handler(queue_error, _on_queue_error)
     app.add_exception_handler(Exception, _on_unhandled)

@@ -48,7 +48,24 @@ class Settings(BaseSettings):
         Number of job processes that may run at once (default: the number of CPUs). With the
         ``rq`` backend the number of ``frod worker`` processes sets it instead.
     api_keys : list of SecretStr
-        Accepted ``Authorization: Bearer`` keys. Empty (the default) turns authentication off.
+        Accepted ``Authorization: Bearer`` keys, each ``KEY[:SCOPE[:ACCOUNT]]``
+        (``FROD_API_KEYS="k3y1,k3y2:ro,k3y3:rw:team-a,k3y4:ro:team-a"``). Scope ``rw`` (the
+        default) may do anything, ``ro`` may only read: its ``POST`` or ``DELETE`` gets 403.
+        Jobs belong to the key that submitted them, or to its account: keys naming the same
+        account see the same jobs. The service keeps only SHA-256 digests of the keys: the app
+        replaces them by :attr:`api_key_hashes` when it is built, and an app built from the
+        environment (``frod serve``) removes ``FROD_API_KEYS`` from it once read, so job
+        processes never see the keys. With neither this nor :attr:`api_key_hashes` set (the
+        default), authentication is off.
+    api_key_hashes : list of str
+        Accepted keys given by their SHA-256 digest (64 hexadecimal digits, from
+        ``printf %s "$KEY" | sha256sum``) with the same optional ``:SCOPE[:ACCOUNT]``
+        (``FROD_API_KEY_HASHES="9f86d0...0a08:ro:team-a"``), so a deployment need never store
+        the keys themselves.
+    max_active_jobs_per_key : int or None
+        How many jobs one API key (or, with authentication off, all anonymous callers together)
+        may have queued or running at once; one more submission gets 429 with ``Retry-After``.
+        None (the default) sets no limit.
     cors_origins : list of str
         Origins allowed to call the API from a browser (``*`` for any). Empty: no CORS headers.
     max_wait_s : float
@@ -79,13 +96,15 @@ class Settings(BaseSettings):
     job_timeout_s: float = Field(default=600.0, gt=0)
     max_concurrent_jobs: int = Field(default_factory=_default_concurrency, ge=1)
     api_keys: Annotated[list[SecretStr], NoDecode] = Field(default_factory=list)
+    api_key_hashes: Annotated[list[str], NoDecode] = Field(default_factory=list, repr=False)
+    max_active_jobs_per_key: int | None = Field(default=None, ge=1)
     cors_origins: Annotated[list[str], NoDecode] = Field(default_factory=list)
     max_wait_s: float = Field(default=60.0, ge=0, le=60)
     job_start_method: Literal["forkserver", "spawn"] = "forkserver"
     examples_dir: Path | None = None
     test_hook: str | None = None
 
-    @field_validator("api_keys", "cors_origins", mode="before")
+    @field_validator("api_keys", "api_key_hashes", "cors_origins", mode="before")
     @classmethod
     def _split_comma_separated(cls, value: object) -> object:
         # Environment variables carry lists as "a,b,c"; Python callers may pass real lists.
@@ -93,7 +112,16 @@ class Settings(BaseSettings):
             return [item.strip() for item in value.split(",") if item.strip()]
         return value
 
+    @field_validator("api_key_hashes")
+    @classmethod
+    def _check_key_hashes(cls, value: list[str]) -> list[str]:
+        from .security import parse_hashed_key
+
+        for entry in value:
+            parse_hashed_key(entry)  # raises ValueError, reported as a settings error
+        return value
+
     @property
     def auth_enabled(self) -> bool:
         """Whether requests to ``/v1`` need a bearer key."""
-        return bool(self.api_keys)
+        return bool(self.api_keys or self.api_key_hashes)

@@ -102,9 +102,9 @@ def test_results_travel_through_redis_only(client, server, namespace):
     document = json.loads(mesh.content)
     assert len(document["triangles"]) == done["result"]["triangles"]
     assert client.get(done["links"]["report"]).json()["mesher_s"] > 0
-    # The server kept no job files of its own, only its download cache.
+    # The server kept no job files of its own, only its download cache (file and checksum).
     stored = {p.name for p in server.data_dir.rglob("*") if p.is_file()}
-    assert stored <= {"mesh.json"}
+    assert stored <= {"mesh.json", "mesh.json.sha256"}
     connection = redis.Redis.from_url(REDIS_URL)
     result_keys = list(connection.scan_iter(match=f"{namespace}:result:{job['id']}:*"))
     assert len(result_keys) == 2

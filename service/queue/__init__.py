@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from ..settings import Settings
 from ._base import (DURATION_BUCKETS, JOB_STATUSES, TERMINAL_STATUSES, IdempotencyConflict,
-                    JobNotFinished, JobPage, JobQueue, JobRecord, QueueStats, ResultCorrupted,
-                    SubmitOutcome)
+                    JobNotFinished, JobPage, JobQueue, JobRecord, QueueStats, QueueUnavailable,
+                    ResultCorrupted, StorageFull, SubmitOutcome, TooManyActiveJobs)
 from ._embedded import EmbeddedJobQueue
 from ._runner import run_mesh_job
 
@@ -25,8 +25,11 @@ __all__ = [
     "JobQueue",
     "JobRecord",
     "QueueStats",
+    "QueueUnavailable",
     "ResultCorrupted",
+    "StorageFull",
     "SubmitOutcome",
+    "TooManyActiveJobs",
     "create_queue",
     "run_mesh_job",
 ]

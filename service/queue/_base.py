@@ -6,10 +6,12 @@ import abc
 import asyncio
 import base64
 import binascii
+import errno
 import hashlib
 import json
 import os
 import secrets
+import sqlite3
 import tempfile
 import threading
 from dataclasses import dataclass, field
@@ -32,12 +34,17 @@ __all__ = [
     "JobQueue",
     "JobRecord",
     "QueueStats",
+    "QueueUnavailable",
     "ResultCorrupted",
+    "StorageFull",
     "SubmitOutcome",
+    "TooManyActiveJobs",
     "decode_cursor",
     "encode_cursor",
     "fingerprint_request",
+    "is_storage_full",
     "new_job_id",
+    "no_room_reason",
     "write_atomically",
 ]
 
@@ -67,6 +74,48 @@ class JobNotFinished(Exception):
 
 class ResultCorrupted(Exception):
     """A stored result does not match the checksum recorded when it was written."""
+
+
+class TooManyActiveJobs(Exception):
+    """The principal already has ``limit`` jobs queued or running (``max_active_jobs_per_key``).
+
+    ``retry_after_s`` is a hint of when to try again.
+    """
+
+    def __init__(self, limit: int, active: int, retry_after_s: int = 2) -> None:
+        super().__init__(f"{active} active jobs, limit {limit}")
+        self.limit = limit
+        self.active = active
+        self.retry_after_s = retry_after_s
+
+
+class QueueUnavailable(Exception):
+    """The job store cannot be reached (Redis down); the operation may work if retried."""
+
+
+class StorageFull(Exception):
+    """The data folder (or Redis' memory) has no room: nothing of the operation was kept."""
+
+
+#: ``errno`` values meaning "no room left" (a full disk, an exhausted quota).
+_NO_ROOM = frozenset({errno.ENOSPC, errno.EDQUOT})
+
+
+def is_storage_full(exc: BaseException) -> bool:
+    """Whether ``exc`` says the disk (or quota) is full: an ``OSError`` with ENOSPC or EDQUOT,
+    or SQLite's "database or disk is full"."""
+    if isinstance(exc, OSError):
+        return exc.errno in _NO_ROOM
+    if isinstance(exc, sqlite3.OperationalError):
+        return "full" in str(exc)
+    return False
+
+
+def no_room_reason(exc: BaseException) -> str:
+    """What a :func:`is_storage_full` error says, without the file names it may carry."""
+    if isinstance(exc, OSError) and exc.strerror:
+        return exc.strerror
+    return str(exc)
 
 
 @dataclass(frozen=True)
@@ -181,6 +230,44 @@ def write_atomically(path: Path, data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
+def _sha256_of(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _matches_checksum_file(path: Path, checksum_file: Path) -> bool:
+    """Whether ``path`` exists and its SHA-256 is the one ``checksum_file`` holds."""
+    try:
+        expected = checksum_file.read_text(encoding="ascii").strip()
+        return bool(expected) and _sha256_of(path) == expected
+    except (FileNotFoundError, UnicodeDecodeError):
+        return False
+
+
+def _write_converted(mesh: Any, fmt: str, target: Path, checksum_file: Path) -> None:
+    """Write ``mesh`` as ``fmt`` to ``target`` atomically, then its checksum beside it."""
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            mesher_core.write_mesh(mesh, handle, fmt)
+            handle.flush()
+            os.fsync(handle.fileno())
+        # The checksum goes first: a reader that sees it before the new file finds a mismatch
+        # and waits for this conversion, never the other way round.
+        write_atomically(checksum_file, _sha256_of(Path(tmp)).encode("ascii"))
+        os.replace(tmp, target)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
 class JobQueue(abc.ABC):
     """Stores meshing jobs and runs them.
 
@@ -199,6 +286,8 @@ class JobQueue(abc.ABC):
         self._convert_lock = threading.Lock()
         self._waiters: dict[str, set[tuple[asyncio.AbstractEventLoop, asyncio.Event]]] = {}
         self._waiters_lock = threading.Lock()
+        self._open_streams = 0
+        self._streams_lock = threading.Lock()
 
     def _notify(self, job_id: str) -> None:
         """Wake whoever waits for a change of this job (callable from any thread)."""
@@ -297,7 +386,10 @@ class JobQueue(abc.ABC):
     def _verified_result(self, job: JobRecord, name: str) -> bytes:
         if job.status != "succeeded" or not job.result:
             raise JobNotFinished(job.status)
-        data = self._read_result(job, name)
+        try:
+            data = self._read_result(job, name)
+        except FileNotFoundError:
+            raise ResultCorrupted(f"the stored {name} of job {job.id} is missing") from None
         expected = job.result["files"][name]["sha256"]
         if hashlib.sha256(data).hexdigest() != expected:
             raise ResultCorrupted(f"the stored {name} of job {job.id} fails its checksum")
@@ -319,7 +411,9 @@ class JobQueue(abc.ABC):
         """A file holding the job's mesh in format ``fmt`` (a ``mesher_core.FORMATS`` key).
 
         Results are stored once in a compact canonical form; each format is written from it on
-        first request and kept beside it.
+        first request and kept beside it with its checksum. A kept file that no longer matches
+        its checksum is written again from the (verified) canonical form, so a damaged copy is
+        never served.
 
         Raises
         ------
@@ -327,6 +421,8 @@ class JobQueue(abc.ABC):
             The job has not succeeded.
         ResultCorrupted
             The stored mesh fails its checksum.
+        StorageFull
+            There is no room to write the file; nothing partial is left.
         """
         if job.status != "succeeded" or not job.result:
             raise JobNotFinished(job.status)
@@ -334,32 +430,40 @@ class JobQueue(abc.ABC):
         written_by_job = job.result["files"].get(f"format:{fmt}")
         if written_by_job is not None:
             # The job process wrote this format itself: it is a stored result like the others.
-            if hashlib.sha256(target.read_bytes()).hexdigest() != written_by_job["sha256"]:
+            try:
+                intact = _sha256_of(target) == written_by_job["sha256"]
+            except FileNotFoundError:
+                intact = False
+            if not intact:
                 raise ResultCorrupted(f"the stored {fmt} mesh of job {job.id} fails its checksum")
             return target
-        if target.exists():
+        checksum_file = target.with_name(target.name + ".sha256")
+        if _matches_checksum_file(target, checksum_file):
             return target
         # One conversion at a time: they are CPU bound, and two requests for the same file
         # should not both pay for it.
         with self._convert_lock:
-            if target.exists():
+            if _matches_checksum_file(target, checksum_file):
                 return target
             mesh = unpack_mesh(self._verified_result(job, "mesh"))
-            target.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".mesh.{fmt}.", suffix=".tmp")
             try:
-                with os.fdopen(fd, "wb") as handle:
-                    mesher_core.write_mesh(mesh, handle, fmt)
-                    handle.flush()
-                    os.fsync(handle.fileno())
-                os.replace(tmp, target)
-            except BaseException:
-                try:
-                    os.unlink(tmp)
-                except FileNotFoundError:
-                    pass
+                _write_converted(mesh, fmt, target, checksum_file)
+            except OSError as exc:
+                if is_storage_full(exc):
+                    raise StorageFull(no_room_reason(exc)) from exc
                 raise
         return target
+
+    # Event streams ----------------------------------------------------------------------------
+    @property
+    def open_event_streams(self) -> int:
+        """How many :meth:`events` iterators are open now (a leak shows as a count that grows)."""
+        with self._streams_lock:
+            return self._open_streams
+
+    def _count_stream(self, change: int) -> None:
+        with self._streams_lock:
+            self._open_streams += change
 
     # Waiting ----------------------------------------------------------------------------------
     async def wait_for_change(self, job_id: str, principal: str, version: int,
@@ -394,14 +498,20 @@ class JobQueue(abc.ABC):
         as the job no longer exists (deleted).
         """
         version = since_version
-        while True:
-            job = await self.wait_for_change(job_id, principal, version, heartbeat_s)
-            if job is None:
-                return
-            if job.version == version:
-                yield None
-                continue
-            version = job.version
-            yield job
-            if job.terminal:
-                return
+        self._count_stream(+1)
+        try:
+            while True:
+                job = await self.wait_for_change(job_id, principal, version, heartbeat_s)
+                if job is None:
+                    return
+                if job.version == version:
+                    yield None
+                    continue
+                version = job.version
+                yield job
+                if job.terminal:
+                    return
+        finally:
+            # Also reached when the client goes away: the server cancels the stream, or closes
+            # the abandoned iterator.
+            self._count_stream(-1)

@@ -26,7 +26,8 @@ from typing import Any, Mapping
 from ..problems import problem_body
 from ..settings import Settings
 from ._base import (IdempotencyConflict, JobNotFinished, JobPage, JobQueue, JobRecord, QueueStats,
-                    SubmitOutcome, fingerprint_request, new_job_id, write_atomically)
+                    StorageFull, SubmitOutcome, fingerprint_request, is_storage_full, new_job_id,
+                    no_room_reason, write_atomically)
 from ._process import JobProcess, wait_any
 from ._runner import warm_up
 from ._store import JobStore
@@ -281,10 +282,18 @@ class EmbeddedJobQueue(JobQueue):
                 return SubmitOutcome(existing, created=False)
         job_id = new_job_id()
         folder = self.job_dir(job_id)
-        write_atomically(folder / "geometry.json",
-                         json.dumps(document, allow_nan=False).encode("utf-8"))
-        job = self.store.insert(job_id=job_id, principal=principal, engine=engine,
-                                fingerprint=fingerprint, idempotency_key=idempotency_key)
+        try:
+            write_atomically(folder / "geometry.json",
+                             json.dumps(document, allow_nan=False).encode("utf-8"))
+            job = self.store.insert(job_id=job_id, principal=principal, engine=engine,
+                                    fingerprint=fingerprint, idempotency_key=idempotency_key,
+                                    max_active=self.settings.max_active_jobs_per_key)
+        except BaseException as exc:
+            # Nothing of a refused submission stays behind (its folder would never be freed).
+            shutil.rmtree(folder, ignore_errors=True)
+            if is_storage_full(exc):
+                raise StorageFull(no_room_reason(exc)) from exc
+            raise
         if job is None:
             # Another request with the same key won the race.
             shutil.rmtree(folder, ignore_errors=True)

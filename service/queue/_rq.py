@@ -17,6 +17,7 @@ taken over) can no longer change the job.
 
 from __future__ import annotations
 
+import functools
 import importlib
 import json
 import logging
@@ -28,16 +29,20 @@ import tempfile
 import threading
 import time
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping, TypeVar
 
 from redis import Redis
+from redis.exceptions import ConnectionError as RedisConnectionError
+from redis.exceptions import ResponseError
+from redis.exceptions import TimeoutError as RedisTimeoutError
 from rq import Queue, Worker, get_current_job
 
 from ..problems import problem_body
 from ..settings import Settings
 from ._base import (DURATION_BUCKETS, JOB_STATUSES, IdempotencyConflict, JobNotFinished, JobPage,
-                    JobQueue, JobRecord, QueueStats, ResultCorrupted, SubmitOutcome, decode_cursor,
-                    encode_cursor, fingerprint_request, new_job_id)
+                    JobQueue, JobRecord, QueueStats, QueueUnavailable, ResultCorrupted,
+                    StorageFull, SubmitOutcome, TooManyActiveJobs, decode_cursor, encode_cursor,
+                    fingerprint_request, new_job_id)
 from ._process import JobProcess, wait_any
 
 __all__ = ["RQJobQueue", "perform_job", "run_rq_worker"]
@@ -58,6 +63,7 @@ _FINISH_BODY = """
 local function finish(p, id, status, now, error_json, result_json, progress_json, buckets)
   local k = p .. 'job:' .. id
   local old = redis.call('HGET', k, 'status')
+  redis.call('SREM', p .. 'active:' .. redis.call('HGET', k, 'principal'), id)
   local started = tonumber(redis.call('HGET', k, 'started'))
   redis.call('HSET', k, 'status', status, 'finished', now, 'owner', '', 'lease_expires', '',
              'error', error_json, 'result', result_json, 'progress', progress_json)
@@ -77,13 +83,22 @@ local function finish(p, id, status, now, error_json, result_json, progress_json
 end
 """
 
-# ARGV: prefix, id, principal, engine, fingerprint, idempotency key ('' for none), now, geometry
+# ARGV: prefix, id, principal, engine, fingerprint, idempotency key ('' for none), now, geometry,
+#       most active jobs of the principal (0 for no limit)
+#   -> {1, id} created, {0, existing id} idempotent replay, {-1, active count} over the limit
 _SUBMIT = """
 local p, id, principal = ARGV[1], ARGV[2], ARGV[3]
 local idem = ARGV[6]
 if idem ~= '' then
   local existing = redis.call('GET', p .. 'idem:' .. principal .. ':' .. idem)
   if existing then return {0, existing} end
+end
+local limit = tonumber(ARGV[9])
+if limit > 0 then
+  local active = redis.call('SCARD', p .. 'active:' .. principal)
+  if active >= limit then return {-1, tostring(active)} end
+end
+if idem ~= '' then
   redis.call('SET', p .. 'idem:' .. principal .. ':' .. idem, id)
 end
 local seq = redis.call('INCR', p .. 'seq')
@@ -95,6 +110,7 @@ redis.call('HSET', p .. 'job:' .. id, 'id', id, 'principal', principal, 'engine'
 redis.call('SET', p .. 'geometry:' .. id, ARGV[8])
 redis.call('ZADD', p .. 'jobs:' .. principal, seq, id)
 redis.call('SADD', p .. 'status:queued', id)
+redis.call('SADD', p .. 'active:' .. principal, id)
 return {1, id}
 """
 
@@ -204,6 +220,7 @@ end
 redis.call('DEL', k, p .. 'geometry:' .. id)
 redis.call('ZREM', p .. 'jobs:' .. f[2], id)
 redis.call('SREM', p .. 'status:' .. f[1], id)
+redis.call('SREM', p .. 'active:' .. f[2], id)
 return 1
 """
 
@@ -255,10 +272,21 @@ class _RedisJobs:
         return self._text(value) if value is not None else None
 
     def submit(self, job_id: str, principal: str, engine: str, fingerprint: str,
-               idempotency_key: str | None, geometry: bytes) -> tuple[bool, str]:
-        created, winner = self._submit(args=[self.prefix, job_id, principal, engine, fingerprint,
-                                             idempotency_key or "", time.time(), geometry])
-        return bool(created), self._text(winner)
+               idempotency_key: str | None, geometry: bytes,
+               max_active: int | None = None) -> tuple[bool, str]:
+        """Create a queued job: ``(True, job_id)``, or ``(False, id)`` of an idempotent match.
+
+        Raises
+        ------
+        TooManyActiveJobs
+            The principal already has ``max_active`` jobs queued or running.
+        """
+        outcome, value = self._submit(args=[self.prefix, job_id, principal, engine, fingerprint,
+                                            idempotency_key or "", time.time(), geometry,
+                                            max_active or 0])
+        if int(outcome) < 0:
+            raise TooManyActiveJobs(int(max_active or 0), int(self._text(value)))
+        return bool(outcome), self._text(value)
 
     def geometry(self, job_id: str) -> bytes | None:
         return self.redis.get(self.prefix + "geometry:" + job_id)
@@ -341,6 +369,27 @@ class _RedisJobs:
                 {self._text(k): float(v) for k, v in counters.items()})
 
 
+_Method = TypeVar("_Method", bound=Callable[..., Any])
+
+
+def _redis_guard(method: _Method) -> _Method:
+    """Report Redis being away as :class:`QueueUnavailable` and Redis out of memory as
+    :class:`StorageFull`, so that callers can tell them from bugs."""
+
+    @functools.wraps(method)
+    def guarded(self: Any, *args: Any, **kwargs: Any) -> Any:
+        try:
+            return method(self, *args, **kwargs)
+        except (RedisConnectionError, RedisTimeoutError) as exc:
+            raise QueueUnavailable(f"Redis is unreachable ({type(exc).__name__})") from exc
+        except ResponseError as exc:
+            if str(exc).startswith("OOM"):
+                raise StorageFull("Redis is out of memory") from exc
+            raise
+
+    return guarded  # type: ignore[return-value]
+
+
 def _connect(url: str) -> Redis:
     return Redis.from_url(url, socket_timeout=10, socket_connect_timeout=5,
                           health_check_interval=30)
@@ -392,13 +441,15 @@ class RQJobQueue(JobQueue):
             timeout=int(self.settings.job_timeout_s) + RQ_TIMEOUT_MARGIN_S,
             result_ttl=0, failure_ttl=24 * 3600, description=f"frod mesh job {job_id}")
 
+    @_redis_guard
     def submit(self, document: Mapping[str, Any], engine: str, *, principal: str,
                idempotency_key: str | None = None) -> SubmitOutcome:
         fingerprint = fingerprint_request(document, engine)
         job_id = new_job_id()
         created, winner = self.jobs.submit(
             job_id, principal, engine, fingerprint, idempotency_key,
-            json.dumps(document, allow_nan=False).encode("utf-8"))
+            json.dumps(document, allow_nan=False).encode("utf-8"),
+            max_active=self.settings.max_active_jobs_per_key)
         if not created:
             if self.jobs.fingerprint(winner) != fingerprint:
                 raise IdempotencyConflict(winner)
@@ -416,19 +467,23 @@ class RQJobQueue(JobQueue):
             raise
         return SubmitOutcome(self.jobs.get(job_id), created=True)
 
+    @_redis_guard
     def get(self, job_id: str, principal: str) -> JobRecord | None:
         job = self.jobs.get(job_id)
         return job if job is not None and job.principal == principal else None
 
+    @_redis_guard
     def list_jobs(self, principal: str, *, limit: int, cursor: str | None = None,
                   status: str | None = None) -> JobPage:
         return self.jobs.page(principal, limit=limit, cursor=cursor, status=status)
 
+    @_redis_guard
     def cancel(self, job_id: str, principal: str) -> JobRecord | None:
         if self.jobs.cancel(job_id, principal) == "missing":
             return None
         return self.get(job_id, principal)
 
+    @_redis_guard
     def delete(self, job_id: str, principal: str) -> bool:
         outcome = self.jobs.delete(job_id, principal)
         if outcome < 0:
@@ -437,6 +492,7 @@ class RQJobQueue(JobQueue):
         shutil.rmtree(self._cache_dir(job_id), ignore_errors=True)
         return outcome == 1
 
+    @_redis_guard
     def _read_result(self, job: JobRecord, name: str) -> bytes:
         data = self.redis.get(job.result["files"][name]["key"])
         if data is None:
@@ -446,6 +502,7 @@ class RQJobQueue(JobQueue):
     def _cache_dir(self, job_id: str) -> Path:
         return Path(self.settings.data_dir) / "rq-cache" / job_id
 
+    @_redis_guard
     def stats(self) -> QueueStats:
         by_status, counters = self.jobs.stats()
         return QueueStats(

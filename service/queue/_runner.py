@@ -24,7 +24,7 @@ import mesher_core
 from mesher_core import Mesh, Progress
 
 from ..problems import problem_body
-from ._base import write_atomically
+from ._base import is_storage_full, no_room_reason, write_atomically
 from ._results import pack_mesh, unpack_mesh
 
 __all__ = ["GenerateFunction", "execute_job", "job_process_main", "load_test_hook",
@@ -223,21 +223,35 @@ def job_process_main(job_dir: str, engine: str, max_triangles: int | None,
                                          should_cancel=cancel.is_set,
                                          max_triangles=max_triangles, test_hook=test_hook)
     if status == "succeeded":
-        records = {}
-        for name, data in files.items():
-            file_name = "mesh.npz" if name == "mesh" else "report.json"
-            checksum = write_atomically(folder / file_name, data)
-            records[name] = {"file": file_name, "sha256": checksum, "bytes": len(data)}
-        details["files"] = records
-        if ready_formats:
-            mesh = unpack_mesh(files["mesh"])
-            (folder / "formats").mkdir(exist_ok=True)
-            for fmt in ready_formats:
-                buffer = io.BytesIO()
-                mesher_core.write_mesh(mesh, buffer, fmt)
-                data = buffer.getvalue()
-                file_name = f"formats/mesh.{fmt}"
-                records[f"format:{fmt}"] = {"file": file_name, "bytes": len(data),
-                                            "sha256": write_atomically(folder / file_name, data)}
+        try:
+            details["files"] = _store_results(folder, files, ready_formats)
+        except OSError as exc:
+            if not is_storage_full(exc):
+                raise
+            # write_atomically left nothing partial; the job fails and says why.
+            status, details = "failed", {"error": problem_body(
+                507, "storage-full", f"The mesh could not be stored: {no_room_reason(exc)}.",
+                title="Insufficient storage")}
     reports.send((status, details))
     reports.close()
+
+
+def _store_results(folder: Path, files: dict[str, bytes],
+                   ready_formats: tuple[str, ...]) -> dict[str, Any]:
+    """Write a succeeded job's files atomically; their ``{file, sha256, bytes}`` records."""
+    records = {}
+    for name, data in files.items():
+        file_name = "mesh.npz" if name == "mesh" else "report.json"
+        checksum = write_atomically(folder / file_name, data)
+        records[name] = {"file": file_name, "sha256": checksum, "bytes": len(data)}
+    if ready_formats:
+        mesh = unpack_mesh(files["mesh"])
+        (folder / "formats").mkdir(exist_ok=True)
+        for fmt in ready_formats:
+            buffer = io.BytesIO()
+            mesher_core.write_mesh(mesh, buffer, fmt)
+            data = buffer.getvalue()
+            file_name = f"formats/mesh.{fmt}"
+            records[f"format:{fmt}"] = {"file": file_name, "bytes": len(data),
+                                        "sha256": write_atomically(folder / file_name, data)}
+    return records

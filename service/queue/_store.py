@@ -17,8 +17,8 @@ from pathlib import Path
 from typing import Any, Iterator, Mapping
 
 from ..problems import problem_body
-from ._base import (DURATION_BUCKETS, JOB_STATUSES, JobPage, JobRecord, QueueStats, decode_cursor,
-                    encode_cursor)
+from ._base import (DURATION_BUCKETS, JOB_STATUSES, JobPage, JobRecord, QueueStats,
+                    TooManyActiveJobs, decode_cursor, encode_cursor)
 
 __all__ = ["JobStore"]
 
@@ -48,6 +48,7 @@ CREATE UNIQUE INDEX IF NOT EXISTS jobs_idempotency
     ON jobs (principal, idempotency_key) WHERE idempotency_key IS NOT NULL;
 CREATE INDEX IF NOT EXISTS jobs_by_status ON jobs (status, seq);
 CREATE INDEX IF NOT EXISTS jobs_by_principal ON jobs (principal, seq);
+CREATE INDEX IF NOT EXISTS jobs_active_by_principal ON jobs (principal, status);
 CREATE TABLE IF NOT EXISTS counters (
     name  TEXT PRIMARY KEY,
     value REAL NOT NULL
@@ -181,10 +182,23 @@ class JobStore:
 
     # Writes -----------------------------------------------------------------------------------
     def insert(self, *, job_id: str, principal: str, engine: str, fingerprint: str,
-               idempotency_key: str | None) -> JobRecord | None:
-        """Add a queued job; None if the idempotency key is already taken."""
+               idempotency_key: str | None, max_active: int | None = None) -> JobRecord | None:
+        """Add a queued job; None if the idempotency key is already taken.
+
+        Raises
+        ------
+        TooManyActiveJobs
+            ``principal`` already has ``max_active`` jobs queued or running (counted in the
+            same transaction as the insertion, so concurrent submissions cannot overshoot).
+        """
         try:
             with self._transaction() as db:
+                if max_active is not None:
+                    active = db.execute(
+                        "SELECT COUNT(*) FROM jobs WHERE principal = ? AND status IN "
+                        "('queued', 'running')", (principal,)).fetchone()[0]
+                    if active >= max_active:
+                        raise TooManyActiveJobs(max_active, active)
                 db.execute(
                     "INSERT INTO jobs (id, principal, engine, status, idempotency_key, "
                     "fingerprint, created) VALUES (?, ?, ?, 'queued', ?, ?, ?)",

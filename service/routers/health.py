@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import asyncio
+
 from fastapi import APIRouter
+from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse, PlainTextResponse
 
 from ..dependencies import QueueDep
@@ -45,6 +48,10 @@ def readyz(queue: QueueDep) -> JSONResponse:
             response_class=PlainTextResponse,
             responses={200: {"content": {CONTENT_TYPE: {"schema": {"type": "string"}}},
                              "description": "Prometheus text format 0.0.4."}})
-def metrics(queue: QueueDep) -> PlainTextResponse:
-    """Jobs by status, queue depth, finished jobs and the run time histogram."""
-    return PlainTextResponse(render_metrics(queue.stats()), media_type=CONTENT_TYPE)
+async def metrics(queue: QueueDep) -> PlainTextResponse:
+    """Jobs by status, queue depth, finished jobs and the run time histogram; open event
+    streams and asyncio tasks of the server process."""
+    tasks = len(asyncio.all_tasks())
+    stats = await run_in_threadpool(queue.stats)
+    return PlainTextResponse(render_metrics(stats, event_streams=queue.open_event_streams,
+                                            tasks=tasks), media_type=CONTENT_TYPE)

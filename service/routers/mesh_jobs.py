@@ -17,6 +17,7 @@ from mesher_core.io import read_json_mesh, write_preview_svg
 
 from ..dependencies import JobIdDep, PrincipalDep, QueueDep, SettingsDep
 from ..problems import PROBLEM_MEDIA_TYPE, Problem
+from ..request_body import parse_geometry_body
 from ..queue import IdempotencyConflict, JobNotFinished, JobRecord, ResultCorrupted
 from ..schemas import (FORMAT_NAMES, GEOMETRY_EXAMPLE, GEOMETRY_SCHEMA, EngineName, FormatName,
                        JobStatusName, MeshJob, MeshJobPage, job_document)
@@ -35,10 +36,14 @@ _IDEMPOTENCY_KEY = re.compile(r"^[\x21-\x7e]{1,255}$")
 
 def _problem_responses(*codes: int) -> dict[int | str, dict[str, Any]]:
     """OpenAPI entries for error responses: problem documents."""
-    reasons = {400: "Malformed request", 401: "API key missing or invalid", 404: "No such job",
+    reasons = {400: "Malformed request", 401: "API key missing or invalid",
+               403: "The API key is read-only", 404: "No such job",
                406: "No acceptable format", 409: "Conflict with the job's state",
                413: "Request body too large", 415: "Body is not JSON",
-               422: "Invalid geometry or request", 500: "Internal error"}
+               422: "Invalid geometry or request",
+               429: "The API key has too many jobs queued or running (see Retry-After)",
+               500: "Internal error", 503: "Job queue unavailable (see Retry-After)",
+               507: "The server's storage is full"}
     responses: dict[int | str, dict[str, Any]] = {}
     for code in codes:
         responses[code] = {"description": reasons[code],
@@ -80,19 +85,6 @@ def _parse_wait(prefer: str | None) -> float | None:
     return None
 
 
-def _reject_constant(name: str) -> float:
-    # Python's json module takes NaN and Infinity; JSON (RFC 8259) does not.
-    raise ValueError(f"{name} is not a JSON value")
-
-
-def _count_points(document: dict[str, Any]) -> int:
-    curves = document.get("curves")
-    if not isinstance(curves, list):
-        return 0
-    return sum(len(c["points"]) for c in curves
-               if isinstance(c, dict) and isinstance(c.get("points"), list))
-
-
 def _validate_geometry(document: dict[str, Any]) -> None:
     try:
         mesher_core.load_geometry(document)
@@ -121,7 +113,7 @@ _SUBMIT_BODY = {
                201: {"description": "Finished within the `Prefer: wait` time.",
                      "model": MeshJob},
                202: {"description": "Accepted: follow `Location`."},
-               **_problem_responses(400, 401, 413, 415, 422)})
+               **_problem_responses(400, 401, 403, 413, 415, 422, 429, 503, 507)})
 async def submit_mesh_job(
     request: Request,
     queue: QueueDep,
@@ -148,23 +140,9 @@ async def submit_mesh_job(
         raise Problem(400, "idempotency-key-invalid", "Idempotency-Key must be 1 to 255 "
                       "visible ASCII characters.", title="Invalid Idempotency-Key")
     body = await request.body()
-    try:
-        document = json.loads(body, parse_constant=_reject_constant)
-    except (UnicodeDecodeError, ValueError, RecursionError) as exc:
-        reason = "it nests too deeply" if isinstance(exc, RecursionError) else str(exc)
-        raise Problem(400, "malformed-json", f"The body is not valid JSON: {reason}.",
-                      title="Malformed JSON") from exc
-    if not isinstance(document, dict):
-        raise Problem(422, "geometry-invalid", "The body must be a JSON object, a "
-                      "frod.geometry/1 document.", title="Invalid geometry", pointer="",
-                      curve=None, point=None, errors=[{"pointer": "", "curve": None,
-                                                       "point": None,
-                                                       "detail": "not a JSON object"}])
-    points = _count_points(document)
-    if points > settings.max_points:
-        raise Problem(422, "geometry-too-large", f"The geometry has {points} points; this "
-                      f"server takes at most {settings.max_points}.", title="Geometry too large",
-                      points=points, max_points=settings.max_points)
+    # Off the event loop: a large body takes a while to count and parse.
+    document = await run_in_threadpool(parse_geometry_body, body,
+                                       max_points=settings.max_points)
     await run_in_threadpool(_validate_geometry, document)
     try:
         outcome = await run_in_threadpool(queue.submit, document, engine, principal=principal,
@@ -474,7 +452,7 @@ async def job_events(
                           202: {"description": "Cancellation asked; the job is stopping.",
                                 "model": MeshJob},
                           204: {"description": "The finished job and its files are deleted."},
-                          **_problem_responses(401, 404, 422)})
+                          **_problem_responses(401, 403, 404, 422)})
 async def delete_mesh_job(job_id: JobIdDep, queue: QueueDep, principal: PrincipalDep) -> Response:
     """Cancel a queued or running job (a running job's process stops within a second), or
     delete a finished job with its results."""
