@@ -16,7 +16,11 @@ import signal
 from pathlib import Path
 
 import httpx
+import numpy as np
 import pytest
+from mesher_core.io import read_json_mesh
+from mesher_core.io._svg import _SCALES as SVG_SCALES
+from mesher_core.io._svg import _cell_values as svg_cell_values
 
 from service_conftest_helpers import ServiceProcess, mesher_missing, shared_geometries
 
@@ -176,11 +180,23 @@ def test_mesh_an_example_and_inspect_it(page, servers, gmsh_api, tmp_path):
     page.mouse.up()
     expect(view).not_to_have_attribute("data-drawn", drawn)
 
-    # Colour by minimum angle: the legend follows, and its shares add up to all cells.
+    # Each colouring: the legend counts the cells the page measured itself (in its worker)
+    # in each bin; they are the counts of mesher_core's own measures in the same bins.
     page.click("#fit")
-    page.select_option("#color-by", "min_angle")
-    expect(page.locator("#legend h4")).to_have_text("Minimum angle (degrees)")
-    expect(view).to_have_attribute("data-colour-by", "min_angle")
+    with _api(home) as api:
+        mesh = read_json_mesh(api.get(f"/v1/mesh-jobs/{shown['job']}/mesh",
+                                      params={"format": "json"}).content)
+    for measure in ("min_angle", "area_ratio", "aspect_ratio", "max_angle"):
+        page.select_option("#color-by", measure)
+        expect(page.locator("#legend h4")).to_have_text(SVG_SCALES[measure].title)
+        expect(view).to_have_attribute("data-colour-by", measure)
+        shown_counts = [int(c) for c in page.locator("#legend li").evaluate_all(
+            "(items) => items.map((item) => item.dataset.count)")]
+        expected = np.bincount(SVG_SCALES[measure].bins(svg_cell_values(mesh, measure)),
+                               minlength=9)
+        # Values within float32 rounding of a bin edge may fall on either side of it.
+        assert np.abs(np.array(shown_counts) - expected).sum() <= 2, (measure, shown_counts,
+                                                                       expected.tolist())
     shares = [float(s.rstrip(" %")) for s in page.locator("#legend .share").all_text_contents()]
     assert len(shares) == 9 and sum(shares) == pytest.approx(100, abs=1)
 
@@ -309,11 +325,11 @@ def test_another_origin_with_an_api_key(page, servers):
 
 def test_canvas_2d_fallback_draws_the_mesh(page, servers):
     home, _ = servers
-    shown = _mesh_example(page, f"{home.url}/?renderer=2d", "naca0012-wake-ns")
+    _mesh_example(page, f"{home.url}/?renderer=2d", "three-element-ns")
     view = page.locator("#mesh-view")
     assert view.get_attribute("data-renderer") == "2d"
     drawn = view.get_attribute("data-drawn")
-    page.click("#zoom-to button[data-curve='aerofoil']")
+    page.click("#zoom-to button[data-curve='main']")
     expect(view).not_to_have_attribute("data-drawn", drawn)
     expect(view).to_have_attribute("data-frame", "full")
     pixels = _pixels(page, _screenshot(view, "mesh-view-2d-layers.png"))

@@ -3,8 +3,9 @@
 // A full drawing culls the cells outside the view, fills the rest with one path per colour
 // bin, paints cells smaller than a pixel and a half as the pixel they fall in, and outlines
 // cells big enough for their edges to show. That takes up to a second for 10^6 cells, so
-// while the view moves the last drawing is shown moved and scaled instead (`quick`), and the
-// viewer asks for a full drawing once the view rests.
+// while the view moves the last drawing is shown moved and scaled instead (`quick`) once a
+// full drawing is seen to be slow (`lastCost`), and the viewer asks for a full drawing when
+// the view rests.
 
 // Cells at least this high on screen (CSS pixels) get outlines of these opacities.
 const OUTLINE_HEIGHTS = [3, 5, 8];
@@ -18,6 +19,7 @@ export class CanvasRenderer {
     this.snapshot = document.createElement("canvas");
     this.snapshotView = null;
     this.points = null;
+    this.lastCost = 0;
   }
 
   setMesh(points, triangles) {
@@ -57,6 +59,12 @@ export class CanvasRenderer {
   }
 
   draw(view, { edges = 1 } = {}) {
+    const start = performance.now();
+    this.paint(view, edges);
+    this.lastCost = performance.now() - start;
+  }
+
+  paint(view, edges) {
     const ctx = this.context;
     const { dpr } = view;
     ctx.setTransform(1, 0, 0, 1, 0, 0);

@@ -7,6 +7,11 @@
 // Coordinates are taken relative to the view centre in two float32 parts, so deep zooms onto
 // a trailing edge do not jitter. Edges are drawn in the same pass from barycentric
 // coordinates, and fade out where cells get too small on screen to show them.
+//
+// Each full drawing is copied into a texture; while the view moves, `quick` shows that copy
+// moved and scaled (one quad), so a slow GPU (or a software one) keeps up with the gesture
+// and the full drawing follows when the view rests. `lastCost` is how long the GPU took for
+// the last full drawing (measured with a fence, without blocking).
 
 const VERTEX_SHADER = `#version 300 es
 precision highp float;
@@ -65,6 +70,22 @@ void main() {
   outColour = vec4(mix(vColour, vec3(0.15), 0.45 * edge), 1.0);
 }`;
 
+const SNAPSHOT_VERTEX_SHADER = `#version 300 es
+uniform vec4 uRect; // where the snapshot lands, in clip space: x0, y0, x1, y1
+out vec2 vUv;
+void main() {
+  vec2 corner = vec2(float(gl_VertexID & 1), float(gl_VertexID >> 1));
+  vUv = corner;
+  gl_Position = vec4(mix(uRect.xy, uRect.zw, corner), 0.0, 1.0);
+}`;
+
+const SNAPSHOT_FRAGMENT_SHADER = `#version 300 es
+precision mediump float;
+uniform sampler2D uSnapshot;
+in vec2 vUv;
+out vec4 outColour;
+void main() { outColour = vec4(texture(uSnapshot, vUv).rgb, 1.0); }`;
+
 function compile(gl, type, source) {
   const shader = gl.createShader(type);
   gl.shaderSource(shader, source);
@@ -73,6 +94,17 @@ function compile(gl, type, source) {
     throw new Error(`shader: ${gl.getShaderInfoLog(shader)}`);
   }
   return shader;
+}
+
+function link(gl, vertexSource, fragmentSource) {
+  const program = gl.createProgram();
+  gl.attachShader(program, compile(gl, gl.VERTEX_SHADER, vertexSource));
+  gl.attachShader(program, compile(gl, gl.FRAGMENT_SHADER, fragmentSource));
+  gl.linkProgram(program);
+  if (!gl.getProgramParameter(program, gl.LINK_STATUS)) {
+    throw new Error(`program: ${gl.getProgramInfoLog(program)}`);
+  }
+  return program;
 }
 
 export class GlRenderer {
@@ -92,23 +124,22 @@ export class GlRenderer {
   constructor(gl) {
     this.kind = "webgl2";
     this.gl = gl;
-    const program = gl.createProgram();
-    gl.attachShader(program, compile(gl, gl.VERTEX_SHADER, VERTEX_SHADER));
-    gl.attachShader(program, compile(gl, gl.FRAGMENT_SHADER, FRAGMENT_SHADER));
-    gl.linkProgram(program);
-    if (!gl.getProgramParameter(program, gl.LINK_STATUS)) {
-      throw new Error(`program: ${gl.getProgramInfoLog(program)}`);
-    }
-    this.program = program;
+    this.program = link(gl, VERTEX_SHADER, FRAGMENT_SHADER);
     this.uniforms = {};
     for (const name of ["uTriangles", "uPoints", "uBins", "uWidth", "uCentreHi", "uCentreLo",
       "uScale", "uPixels", "uColours", "uEdges"]) {
-      this.uniforms[name] = gl.getUniformLocation(program, name);
+      this.uniforms[name] = gl.getUniformLocation(this.program, name);
     }
+    this.snapshotProgram = link(gl, SNAPSHOT_VERTEX_SHADER, SNAPSHOT_FRAGMENT_SHADER);
+    this.snapshotRect = gl.getUniformLocation(this.snapshotProgram, "uRect");
+    this.snapshotSampler = gl.getUniformLocation(this.snapshotProgram, "uSnapshot");
+    this.snapshot = gl.createTexture();
+    this.snapshotView = null;
     this.vao = gl.createVertexArray();
     this.width = Math.min(4096, gl.getParameter(gl.MAX_TEXTURE_SIZE));
     this.cells = 0;
     this.textures = {};
+    this.lastCost = 0;
   }
 
   texture(unit, name, internalFormat, format, type, data, count, perTexel) {
@@ -162,6 +193,65 @@ export class GlRenderer {
 
   clear() {
     this.cells = 0;
+    this.snapshotView = null;
+  }
+
+  /** Whether `quick` can stand in for a full drawing of `view`. */
+  canQuick(view) {
+    const from = this.snapshotView;
+    return Boolean(from && from.width === view.width && from.height === view.height && from.dpr === view.dpr);
+  }
+
+  /** The last full drawing, moved and scaled to `view`. */
+  quick(view) {
+    const gl = this.gl;
+    const from = this.snapshotView;
+    gl.viewport(0, 0, gl.drawingBufferWidth, gl.drawingBufferHeight);
+    gl.clearColor(1, 1, 1, 1);
+    gl.clear(gl.COLOR_BUFFER_BIT);
+    // The snapshot's corners in world units, then in clip space of the new view.
+    const halfWidth = from.width / 2 / from.scale, halfHeight = from.height / 2 / from.scale;
+    const clipX = (x) => ((x - view.cx) * view.scale * 2) / view.width;
+    const clipY = (y) => ((y - view.cy) * view.scale * 2) / view.height;
+    gl.useProgram(this.snapshotProgram);
+    gl.bindVertexArray(this.vao);
+    gl.activeTexture(gl.TEXTURE3);
+    gl.bindTexture(gl.TEXTURE_2D, this.snapshot);
+    gl.uniform1i(this.snapshotSampler, 3);
+    gl.uniform4f(this.snapshotRect, clipX(from.cx - halfWidth), clipY(from.cy - halfHeight),
+      clipX(from.cx + halfWidth), clipY(from.cy + halfHeight));
+    gl.drawArrays(gl.TRIANGLE_STRIP, 0, 4);
+  }
+
+  /** Copy what was just drawn (before the browser shows and discards it) for `quick`. */
+  keepSnapshot(view) {
+    const gl = this.gl;
+    gl.activeTexture(gl.TEXTURE3);
+    gl.bindTexture(gl.TEXTURE_2D, this.snapshot);
+    gl.copyTexImage2D(gl.TEXTURE_2D, 0, gl.RGB, 0, 0, gl.drawingBufferWidth, gl.drawingBufferHeight, 0);
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, gl.LINEAR);
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, gl.LINEAR);
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_WRAP_S, gl.CLAMP_TO_EDGE);
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_WRAP_T, gl.CLAMP_TO_EDGE);
+    this.snapshotView = { ...view };
+  }
+
+  /** Measure how long the GPU takes for what was just sent, without waiting for it. */
+  timeGpu() {
+    const gl = this.gl;
+    const sync = gl.fenceSync(gl.SYNC_GPU_COMMANDS_COMPLETE, 0);
+    if (!sync) return;
+    gl.flush();
+    const start = performance.now();
+    const check = () => {
+      if (gl.getSyncParameter(sync, gl.SYNC_STATUS) === gl.SIGNALED) {
+        this.lastCost = performance.now() - start;
+        gl.deleteSync(sync);
+      } else {
+        setTimeout(check, 4);
+      }
+    };
+    setTimeout(check, 0);
   }
 
   /**
@@ -194,5 +284,7 @@ export class GlRenderer {
     gl.uniform3fv(u.uColours, this.colours);
     gl.uniform1f(u.uEdges, edges);
     gl.drawArrays(gl.TRIANGLES, 0, 3 * this.cells);
+    this.keepSnapshot(view);
+    this.timeGpu();
   }
 }

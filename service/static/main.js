@@ -69,14 +69,17 @@ function decodeMesh(buffer, onStage) {
  * AbortError.
  */
 async function runJob(document, engine, { onStatus, signal }) {
+  // The page's own "succeeded" comes once the mesh is on screen: until then a succeeded job
+  // is still "loading" here.
+  const phase = (status) => (status === "succeeded" ? "loading" : status);
   onStatus({ state: "submitting" });
   let job = await api.submit(document, engine);
-  onStatus({ state: job.status, job });
+  onStatus({ state: phase(job.status), job, detail: "fetching the mesh" });
   if (!TERMINAL.includes(job.status)) {
     await api.follow(job.links.events, (name, data) => {
       if (name === "status") {
         job = data;
-        onStatus({ state: job.status, job, progress: job.progress });
+        onStatus({ state: phase(job.status), job, progress: job.progress, detail: "fetching the mesh" });
       } else if (name === "progress") {
         onStatus({ state: "running", job, progress: data });
       }
@@ -215,7 +218,7 @@ function showLegend(counts) {
   const scale = currentScale();
   const total = counts ? counts.reduce((a, b) => a + b, 0) || 1 : 1;
   $("legend").replaceChildren(h("h4", {}, scale.title),
-    h("ol", {}, scale.edges.slice(0, -1).map((low, i) => h("li", {},
+    h("ol", {}, scale.edges.slice(0, -1).map((low, i) => h("li", { dataset: { count: counts ? counts[i] : "" } },
       h("span", { class: "swatch", dataset: { colour: binColour(scale, i) } }),
       `${formatEdge(low)} – ${formatEdge(scale.edges[i + 1])}`,
       counts ? h("span", { class: "share" }, `${((100 * counts[i]) / total).toFixed(counts[i] && counts[i] / total < 0.01 ? 2 : 0)} %`) : null))));

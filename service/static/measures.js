@@ -83,18 +83,33 @@ export function cellMeasures(points, triangles) {
   const toDegrees = 180 / Math.PI;
   for (let t = 0; t < m; t++) {
     const a = 2 * triangles[3 * t], b = 2 * triangles[3 * t + 1], c = 2 * triangles[3 * t + 2];
-    // Edge k runs from corner k to corner k + 1.
+    // Edge k runs from corner k to corner k + 1; the angle opposite edge k is at corner k + 2.
     const e0x = points[b] - points[a], e0y = points[b + 1] - points[a + 1];
     const e1x = points[c] - points[b], e1y = points[c + 1] - points[b + 1];
     const e2x = points[a] - points[c], e2y = points[a + 1] - points[c + 1];
     const twiceArea = Math.abs(e0x * e1y - e0y * e1x);
-    // atan2(|cross|, dot) stays accurate near 0 and 180 degrees, unlike acos.
-    const angle0 = Math.atan2(twiceArea, -(e0x * e2x + e0y * e2y));
-    const angle1 = Math.atan2(twiceArea, -(e1x * e0x + e1y * e0y));
-    const angle2 = Math.atan2(twiceArea, -(e2x * e1x + e2y * e1y));
-    maxAngle[t] = Math.max(angle0, angle1, angle2) * toDegrees;
-    minAngle[t] = Math.min(angle0, angle1, angle2) * toDegrees;
-    const longest = Math.max(e0x * e0x + e0y * e0y, e1x * e1x + e1y * e1y, e2x * e2x + e2y * e2y);
+    const l0 = e0x * e0x + e0y * e0y, l1 = e1x * e1x + e1y * e1y, l2 = e2x * e2x + e2y * e2y;
+    // -(dot of the two edges at a corner) is |u||v| cos(angle); atan2(|cross|, that) stays
+    // accurate near 0 and 180 degrees, unlike acos. The largest angle faces the longest edge
+    // and the smallest the shortest, so two of the three angles are enough.
+    const opposite0 = -(e2x * e1x + e2y * e1y), opposite1 = -(e0x * e2x + e0y * e2y);
+    const opposite2 = -(e1x * e0x + e1y * e0y);
+    let longest, largest, smallest;
+    if (l0 >= l1 && l0 >= l2) {
+      longest = l0;
+      largest = opposite0;
+      smallest = l1 <= l2 ? opposite1 : opposite2;
+    } else if (l1 >= l2) {
+      longest = l1;
+      largest = opposite1;
+      smallest = l0 <= l2 ? opposite0 : opposite2;
+    } else {
+      longest = l2;
+      largest = opposite2;
+      smallest = l0 <= l1 ? opposite0 : opposite1;
+    }
+    maxAngle[t] = Math.atan2(twiceArea, largest) * toDegrees;
+    minAngle[t] = Math.atan2(twiceArea, smallest) * toDegrees;
     aspect[t] = twiceArea > 0 ? longest / twiceArea : Infinity;
     areas[t] = twiceArea;
   }
@@ -104,36 +119,41 @@ export function cellMeasures(points, triangles) {
 
 /**
  * The largest area ratio of each cell to the cells sharing an edge with it.
- * Edges are bucketed by their smaller node (counting sort), so the work is linear.
+ * Edges are bucketed by their smaller node (a counting sort), so the work is linear.
  */
 function neighbourAreaRatios(triangles, areas, nodeCount) {
   const m = areas.length;
-  const edgeCount = 3 * m;
   const start = new Uint32Array(nodeCount + 1);
-  for (let e = 0; e < edgeCount; e++) {
-    const t = (e / 3) | 0, k = e % 3;
-    const p = triangles[3 * t + k], q = triangles[3 * t + ((k + 1) % 3)];
-    start[Math.min(p, q) + 1]++;
+  for (let i = 0; i < 3 * m; i += 3) {
+    const a = triangles[i], b = triangles[i + 1], c = triangles[i + 2];
+    start[(a < b ? a : b) + 1]++;
+    start[(b < c ? b : c) + 1]++;
+    start[(c < a ? c : a) + 1]++;
   }
   for (let n = 0; n < nodeCount; n++) start[n + 1] += start[n];
   const cursor = start.slice(0, nodeCount);
-  const other = new Uint32Array(edgeCount);
-  const owner = new Uint32Array(edgeCount);
-  for (let e = 0; e < edgeCount; e++) {
-    const t = (e / 3) | 0, k = e % 3;
-    const p = triangles[3 * t + k], q = triangles[3 * t + ((k + 1) % 3)];
-    const slot = cursor[Math.min(p, q)]++;
-    other[slot] = Math.max(p, q);
+  const other = new Uint32Array(3 * m);
+  const owner = new Uint32Array(3 * m);
+  const put = (p, q, t) => {
+    const slot = p < q ? cursor[p]++ : cursor[q]++;
+    other[slot] = p < q ? q : p;
     owner[slot] = t;
+  };
+  for (let t = 0; t < m; t++) {
+    const a = triangles[3 * t], b = triangles[3 * t + 1], c = triangles[3 * t + 2];
+    put(a, b, t);
+    put(b, c, t);
+    put(c, a, t);
   }
   const ratio = new Float32Array(m).fill(1);
   for (let n = 0; n < nodeCount; n++) {
-    for (let i = start[n]; i < start[n + 1]; i++) {
-      for (let j = i + 1; j < start[n + 1]; j++) {
+    const end = start[n + 1];
+    for (let i = start[n]; i < end; i++) {
+      for (let j = i + 1; j < end; j++) {
         if (other[i] !== other[j]) continue;
         const a = areas[owner[i]], b = areas[owner[j]];
-        const small = Math.min(a, b);
-        const r = small > 0 ? Math.max(a, b) / small : Infinity;
+        const small = a < b ? a : b;
+        const r = small > 0 ? (a < b ? b : a) / small : Infinity;
         if (r > ratio[owner[i]]) ratio[owner[i]] = r;
         if (r > ratio[owner[j]]) ratio[owner[j]] = r;
       }

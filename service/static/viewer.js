@@ -11,6 +11,8 @@ import { CURVE_COLOURS, binColour, binValues, rgb } from "./measures.js";
 const ZOOM_STEP = 1.25;
 const FIT_MARGIN = 0.06;
 const HIT_DISTANCE = 8; // pixels: how close the pointer must be to a curve to name it
+const QUICK_ABOVE_MS = 25; // a full drawing slower than this is replaced by quick frames while moving
+const REST_MS = 150; // the view is at rest (time for a full drawing) this long after it last moved
 
 export class MeshViewer {
   /**
@@ -184,7 +186,7 @@ export class MeshViewer {
   }
 
   // ------------------------------------------------------------------ drawing
-  /** Draw at the next animation frame; a 2D renderer shows a quick frame while moving. */
+  /** Draw at the next animation frame (a quick frame while moving, if full ones are slow). */
   redraw({ full = false } = {}) {
     if (!this.size) return;
     this.wantFull = this.wantFull || full;
@@ -198,11 +200,12 @@ export class MeshViewer {
   paint() {
     const view = { ...this.view, ...this.size };
     const renderer = this.renderer;
-    const quick = renderer.kind === "2d" && !this.wantFull && renderer.canQuick(view) && this.mesh;
+    // Quick frames only while the view moves, and only when full drawings are slow.
+    const quick = this.mesh && !this.wantFull && renderer.lastCost > QUICK_ABOVE_MS && renderer.canQuick(view);
     clearTimeout(this.fullDrawTimer);
     if (quick) {
       renderer.quick(view);
-      this.fullDrawTimer = setTimeout(() => this.redraw({ full: true }), 150);
+      this.fullDrawTimer = setTimeout(() => this.redraw({ full: true }), REST_MS);
     } else {
       renderer.draw(view, { edges: this.showEdges ? 1 : 0 });
     }
