@@ -12,6 +12,7 @@ from __future__ import annotations
 import base64
 import copy
 import json
+import re
 import signal
 from pathlib import Path
 
@@ -22,7 +23,8 @@ from mesher_core.io import read_json_mesh
 from mesher_core.io._svg import _SCALES as SVG_SCALES
 from mesher_core.io._svg import _cell_values as svg_cell_values
 
-from service_conftest_helpers import ServiceProcess, mesher_missing, shared_geometries
+from service_conftest_helpers import (TEST_HOOK, ServiceProcess, mesher_missing,
+                                      shared_geometries, square_geometry)
 
 CHROMIUM = Path("/usr/bin/chromium")
 playwright_api = pytest.importorskip("playwright.sync_api", reason="playwright is not installed")
@@ -48,7 +50,9 @@ def servers(tmp_path_factory):
     """The page's own server, and a second one on another origin that needs an API key and
     lets the first one's pages call it (CORS)."""
     folder = tmp_path_factory.mktemp("web")
-    home = ServiceProcess(folder / "home", FROD_MAX_CONCURRENT_JOBS="2").start()
+    # The test hook scripts slow jobs by curve name (slow_<tenths>); other jobs mesh as usual.
+    home = ServiceProcess(folder / "home", FROD_MAX_CONCURRENT_JOBS="2",
+                          FROD_TEST_HOOK=TEST_HOOK).start()
     try:
         remote = ServiceProcess(folder / "remote", FROD_API_KEYS=API_KEY,
                                 FROD_CORS_ORIGINS=home.url).start()
@@ -246,8 +250,10 @@ def test_a_bad_geometry_shows_the_problem_at_its_curve_and_point(page, servers):
                            headers={"Content-Type": "application/json"}).json()
     assert problem["curve"] == "hole"
     page.goto(home.url)
-    page.click("#json-details summary")
-    page.fill("#geometry-json", json.dumps(document))
+    page.set_input_files("#geometry-file", files=[{
+        "name": "crossing.json", "mimeType": "application/json",
+        "buffer": json.dumps(document).encode()}])
+    expect(page.locator("#geometry-summary")).to_contain_text("outer, hole")
     page.click("#submit")
     expect(page.locator("#error")).to_be_visible()
     expect(page.locator("#status")).to_have_attribute("data-state", "error")
@@ -261,6 +267,7 @@ def test_a_bad_geometry_shows_the_problem_at_its_curve_and_point(page, servers):
     pixels = _pixels(page, _screenshot(page.locator(".layout"), "error-view.png"))
     assert pixels["red"] > 200, "the curve at fault is drawn in red"
     # Fixing the JSON and meshing again clears the error.
+    page.click("#json-details summary")
     page.fill("#geometry-json", json.dumps(GEOMETRIES["square-hole"]))
     page.click("#submit")
     expect(page.locator("#status")).to_have_attribute("data-state", "succeeded")
@@ -305,11 +312,14 @@ def test_another_origin_with_an_api_key(page, servers):
     assert stored == [API_KEY, None], "the key is kept for the remote origin only"
     page.select_option("#example", "naca0012-euler")
     expect(page.locator("#geometry-summary")).to_contain_text("aerofoil")
+    # The form's parameters go into the submitted geometry.
+    page.fill("#tolerance", "0.8")
     page.click("#submit")
     expect(page.locator("#status")).to_have_attribute("data-state", "succeeded")
     job_id = page.get_attribute("#status", "data-job")
     with _api(remote, API_KEY) as api:
         report = api.get(f"/v1/mesh-jobs/{job_id}/report").json()
+    assert report["certificate"]["tolerance"] == 0.8
     with _api(home) as api:
         assert api.get(f"/v1/mesh-jobs/{job_id}").status_code == 404, "meshed remotely"
     assert int(page.get_attribute("#triangle-count", "data-count")) == (
@@ -326,6 +336,10 @@ def test_another_origin_with_an_api_key(page, servers):
 def test_canvas_2d_fallback_draws_the_mesh(page, servers):
     home, _ = servers
     _mesh_example(page, f"{home.url}/?renderer=2d", "three-element-ns")
+    layers = GEOMETRIES["three-element-ns"]["layers"]
+    expect(page.locator("#layers")).to_be_checked()
+    assert float(page.input_value("#thickness")) == layers["thickness"]
+    assert float(page.input_value("#max-aspect-ratio")) == layers["max_aspect_ratio"]
     view = page.locator("#mesh-view")
     assert view.get_attribute("data-renderer") == "2d"
     drawn = view.get_attribute("data-drawn")
@@ -346,3 +360,20 @@ def test_canvas_2d_fallback_draws_the_mesh(page, servers):
     expect(page.locator("#layers-aspect")).to_be_visible()
     assert page.log.errors == []
 
+
+
+def test_progress_of_a_running_job_shows_live(page, servers):
+    home, _ = servers
+    # A curve named slow_15 makes the job report scripted rows for 1.5 s before meshing.
+    document = square_geometry("outer", "slow_15")
+    page.goto(home.url)
+    page.click("#json-details summary")
+    page.fill("#geometry-json", json.dumps(document))
+    page.click("#submit")
+    expect(page.locator("#status")).to_have_attribute("data-state", "running")
+    expect(page.locator("#status-text")).to_contain_text(re.compile(r"scripted, \d+ rows"))
+    expect(page.locator("#cancel")).to_be_visible()
+    expect(page.locator("#progress")).to_be_visible()
+    expect(page.locator("#status")).to_have_attribute("data-state", "succeeded")
+    expect(page.locator("#progress")).to_be_hidden()
+    assert page.log.errors == []

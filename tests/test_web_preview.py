@@ -186,3 +186,18 @@ def test_refuses_text_streams_and_non_meshes(make_grid_mesh):
         write_preview_svg(make_grid_mesh([0, 1], [0, 1]), io.StringIO())
     with pytest.raises(TypeError, match="Mesh"):
         write_preview_svg("not a mesh", io.BytesIO())
+
+
+def test_frod_mesh_writes_the_preview_beside_the_mesh(shared_dir, tmp_path):
+    from mesher_core._cli import main
+
+    preview = tmp_path / "naca.svg"
+    status = main(["mesh", str(shared_dir / "geometries" / "naca0012-euler.json"),
+                   "-o", str(tmp_path / "naca.msh"), "--engine", "triangle",
+                   "--preview", str(preview)])
+    assert status == 0
+    root = ET.parse(preview).getroot()
+    curves = {g.get("data-curve") for g in root.iter(f"{SVG}g") if g.get("class") == "curve"}
+    assert curves == {"farfield", "aerofoil"}
+    x0, y0, x1, y1 = _mesh_view_box(root)
+    assert x0 <= -20 and x1 >= 20, "the whole far field is framed"

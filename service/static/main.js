@@ -36,6 +36,7 @@ const state = {
   controller: null,
   compareViewers: null,
   typing: 0, // timer of the redraw after an edit of the JSON
+  documentText: null, // the JSON text `document` was read from
 };
 
 // ---------------------------------------------------------------------- mesh decoding worker
@@ -169,10 +170,15 @@ function prettyJson(document) {
   return JSON.stringify(document, null, 1).replace(/\[\s+(-?[\d.eE+-]+),\s+(-?[\d.eE+-]+)\s+\]/g, "[$1, $2]");
 }
 
-function setDocument(document, { text } = {}) {
+/**
+ * Make `document` the geometry: draw it, and fill the form from it unless `fill` is false
+ * (the form then keeps what the user typed into it).
+ */
+function setDocument(document, { text, fill = true } = {}) {
   state.document = document;
   if (text !== undefined) $("geometry-json").value = text;
-  fillForm(form, document);
+  state.documentText = $("geometry-json").value;
+  if (fill) fillForm(form, document);
   const { curves, bounds } = boundaryOf(document);
   viewer.setBoundary(curves, bounds);
   showCurves(viewer.curves);
@@ -309,14 +315,16 @@ async function submit(event) {
   const controller = new AbortController();
   state.controller = controller;
   clearError();
-  let document;
-  try {
-    document = parseGeometry($("geometry-json").value);
-  } catch (error) {
-    showError(error, null);
-    return;
+  let document = state.document;
+  if (!document || $("geometry-json").value !== state.documentText) {
+    try {
+      document = parseGeometry($("geometry-json").value);
+    } catch (error) {
+      showError(error, null);
+      return;
+    }
+    setDocument(document, { fill: false });
   }
-  if (document !== state.document) setDocument(document);
   const submitted = applyForm(form, document);
   const engine = form.engine.value;
   startedAt = performance.now();
