@@ -188,6 +188,7 @@ def test_examples_folder_comes_from_the_setting_then_the_checkout(tmp_path):
             {"name": "box", "kind": "boundary", "points": [[0, 0], [1, 0], [1, 1]]}]}))
     (tmp_path / "Not An Example.json").write_text("{}")
     (tmp_path / "broken.json").write_text("{")
+    (tmp_path / "list.json").write_text("[1, 2]")
     with _app(tmp_path, examples_dir=tmp_path) as http:
         names = [item["name"] for item in http.get("/v1/examples").json()["items"]]
         assert names == ["tiny"]

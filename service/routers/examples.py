@@ -96,9 +96,11 @@ def _list(folder: Path) -> list[dict[str, Any]]:
     items = []
     for name, path in _examples(folder).items():
         try:
-            items.append(_summary(name, _document(path)[1]))
+            document = _document(path)[1]
         except (OSError, ValueError):
             continue  # a broken file is no example; the others still are
+        if isinstance(document, dict):
+            items.append(_summary(name, document))
     return items
 
 
