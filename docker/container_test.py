@@ -17,10 +17,18 @@ Everything is done from scratch and is safe to repeat: each step that is already
    the script waits for ``/readyz``, runs the image's HEALTHCHECK, submits
    ``naca0012-euler.json`` with ``Prefer: wait=60``, downloads the MSH 4.1 mesh and reads it
    back with gmsh, then stops (SIGTERM) and removes the container.
+6. Compose (unless ``--skip-compose``): ``docker/compose.yaml`` built and started with
+   ``podman-compose`` (installed when missing) on a bridge network: Redis (an image made from
+   Debian's redis-server, ``docker/redis.Dockerfile``), the API and two RQ workers; the same
+   job goes through its API, then ``down -v`` removes it all.
 
-Run it with the project's virtual environment (it needs ``gmsh``)::
+The image is built from a snapshot of the last commit (``git archive HEAD``): other people's
+half-done edits in a shared work tree do not break it. ``--source worktree`` builds the work
+tree as it is. Run it with the project's virtual environment (it needs ``gmsh``)::
 
     .venv/bin/python docker/container_test.py --report .cache/container/report.json
+
+Logs of every build and container are kept in ``.cache/container/``.
 
 The report (JSON, also printed on stdout) holds what was observed; ``tests/test_container.py``
 asserts on it. Every command run is echoed on stderr with its duration.
@@ -47,6 +55,10 @@ ROOT = Path(__file__).resolve().parents[1]
 CACHE = Path(os.environ.get("FROD_CONTAINER_CACHE", ROOT / ".cache" / "container"))
 IMAGE = os.environ.get("FROD_CONTAINER_IMAGE", "localhost/frod:container-test")
 REDIS_IMAGE = "localhost/frod-redis:container-test"
+RQ_WORKER_COUNTS = ("import json, os, redis, rq; "
+                    "c = redis.Redis.from_url(os.environ['FROD_REDIS_URL']); "
+                    "print(json.dumps({w.name: w.successful_job_count "
+                    "for w in rq.Worker.all(connection=c)}))")
 TEST_LABEL = "io.frod.container-test"
 GEOMETRY_NAME = "naca0012-euler"
 HOST_CA_BUNDLE = Path("/etc/ssl/certs/ca-certificates.crt")
@@ -453,6 +465,7 @@ def exercise_compose(base_image: str, source: Path, report: dict[str, Any]) -> N
     run(compose + ["build", *build_args, "api"], env=env, output=CACHE / "compose-build.log",
         timeout=3600, quiet=True)
     section["build_s"] = round(time.monotonic() - started, 1)
+    log(f"  -> exit 0 in {section['build_s']} s  (output: {CACHE / 'compose-build.log'})")
     try:
         # Named services: podman-compose 1.0 ignores `profiles` and would start `embedded` too.
         run(compose + ["up", "-d", "--no-build", "redis", "api", "worker"], env=env,
@@ -467,14 +480,13 @@ def exercise_compose(base_image: str, source: Path, report: dict[str, Any]) -> N
         section["ready_s"] = round(wait_ready(api, base_url), 2)
         section["readyz"] = json.loads(http("GET", base_url + "/readyz")[2])
         section.update(mesh_through(base_url, CACHE / f"{GEOMETRY_NAME}-compose.msh"))
-        # The RQ job id embeds the API's, and the worker that ran it logs it.
-        job_id = section["submit"]["location"].rsplit("/", 1)[-1]
-        section["workers_that_ran_the_job"] = []
-        for name in names:
-            if "_worker_" in name:
-                logs = run(["podman", "logs", name], capture=True, check=False)
-                if job_id in logs.stdout + logs.stderr:
-                    section["workers_that_ran_the_job"].append(name)
+        workers = [n for n in names if "_worker_" in n]
+        section["healthcheck_rc"] = {
+            name: run(["podman", "healthcheck", "run", name], check=False).returncode
+            for name in [api, *workers]}
+        # Which workers ran jobs, as RQ itself counts them in Redis.
+        section["rq_successful_jobs"] = json.loads(run(
+            ["podman", "exec", workers[0], "python", "-c", RQ_WORKER_COUNTS], capture=True).stdout)
     finally:
         logs = []
         for name in run(["podman", "ps", "-a", "--filter",

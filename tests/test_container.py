@@ -1,8 +1,9 @@
 """The container image, built and run for real with podman (``make test-container``).
 
 ``docker/container_test.py`` bootstraps a Debian base, builds ``docker/Dockerfile``, starts
-the image with host networking, meshes ``naca0012-euler`` through it and stops it; these
-tests assert on the report it writes. The first build takes minutes (see the script), so
+the image with host networking, meshes ``naca0012-euler`` through it and stops it, then does
+the same through ``docker/compose.yaml`` (API, two RQ workers, Redis) with podman-compose;
+these tests assert on the report it writes. The first build takes minutes (see the script), so
 the tests only run with ``FROD_CONTAINER_TESTS=1``.
 """
 
@@ -79,3 +80,18 @@ def test_healthcheck_and_graceful_stop(report: dict[str, Any]) -> None:
     assert report["exit_code"] == 0
     assert report["stop_s"] < 15, "SIGTERM should stop the server, not the kill timeout"
     assert report["removed"] is True
+
+
+def test_compose_stack_meshes_through_rq_workers(report: dict[str, Any]) -> None:
+    compose = report["compose"]
+    services = sorted(name.split("_")[1] for name in compose["running"])
+    assert services == ["api", "redis", "worker", "worker"]
+    assert compose["readyz"]["checks"]["redis"] == "ok"
+    assert compose["submit"]["status"] == 201
+    assert compose["job"]["status"] == "succeeded"
+    # Exactly one of the two workers ran the one job, as RQ counts it.
+    assert sorted(compose["rq_successful_jobs"].values()) == [0, 1]
+    assert compose["gmsh"]["triangles"] == compose["job"]["result"]["triangles"] > 0
+    assert compose["gmsh"]["physical_groups"] == report["gmsh"]["physical_groups"]
+    assert set(compose["healthcheck_rc"].values()) == {0}
+    assert compose["left_behind"] == []
