@@ -26,7 +26,7 @@ from service import security
 from service.app import create_app
 from service.dependencies import JOB_ID_PATTERN
 from service.queue._base import new_job_id
-from service.security import NON_HTML_CSP, hash_key, identify_key, key_table
+from service.security import NON_HTML_CSP, identify_key, key_table
 from service.settings import Settings
 from service_conftest_helpers import (ROOT, TEST_HOOK, ServiceProcess, mesher_missing,
                                       square_geometry, submit, wait_finished, wait_for,

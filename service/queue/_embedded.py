@@ -77,6 +77,7 @@ class _Supervisor:
     cancel_grace_s = 0.3
     progress_interval_s = 0.2
     claim_interval_s = 1.0
+    full_disk_retry_s = 0.5
     #: The default download is written by the job process (in parallel, off the server's GIL).
     ready_formats = ("msh41",)
 
@@ -144,12 +145,26 @@ class _Supervisor:
             except Exception:  # noqa: BLE001 - jobs will start it again and report
                 _log.exception("could not start the job fork server")
         self.warmed_up = True
+        disk_full = False
         while not self._stop.is_set():
             try:
                 self._tick()
-            except Exception:  # noqa: BLE001 - the supervisor must outlive any one bad tick
-                _log.exception("supervisor tick failed")
-                time.sleep(self.tick_s)
+                if disk_full:
+                    disk_full = False
+                    _log.warning("the job store can be written again")
+            except Exception as exc:  # noqa: BLE001 - the supervisor must outlive any bad tick
+                if is_storage_full(exc):
+                    # Outcomes wait in memory (ended jobs are concluded again each round)
+                    # until the store can take them: nothing is lost, and nothing is logged
+                    # ten times a second.
+                    if not disk_full:
+                        _log.error("the data folder is full: job outcomes wait until the job "
+                                   "store can record them (%s)", exc)
+                    disk_full = True
+                    time.sleep(self.full_disk_retry_s)
+                else:
+                    _log.exception("supervisor tick failed")
+                    time.sleep(self.tick_s)
             wait_any([job.process for job in self.running.values()], [self._wake_r],
                      self.tick_s)
             try:

@@ -19,11 +19,13 @@ from __future__ import annotations
 
 import functools
 import importlib
+import itertools
 import json
 import logging
 import multiprocessing
 import os
 import shutil
+import signal
 import socket
 import tempfile
 import threading
@@ -36,13 +38,16 @@ from redis.exceptions import ConnectionError as RedisConnectionError
 from redis.exceptions import ResponseError
 from redis.exceptions import TimeoutError as RedisTimeoutError
 from rq import Queue, Worker, get_current_job
+from rq.exceptions import NoSuchJobError
+from rq.job import Job as RQJob
+from rq.job import JobStatus
 
 from ..problems import problem_body
 from ..settings import Settings
 from ._base import (DURATION_BUCKETS, JOB_STATUSES, IdempotencyConflict, JobNotFinished, JobPage,
                     JobQueue, JobRecord, QueueStats, QueueUnavailable, ResultCorrupted,
                     StorageFull, SubmitOutcome, TooManyActiveJobs, decode_cursor, encode_cursor,
-                    fingerprint_request, new_job_id)
+                    fingerprint_request, is_storage_full, new_job_id, no_room_reason)
 from ._process import JobProcess, wait_any
 
 __all__ = ["RQJobQueue", "perform_job", "run_rq_worker"]
@@ -330,6 +335,9 @@ class _RedisJobs:
     def running_ids(self) -> list[str]:
         return [self._text(m) for m in self.redis.smembers(self.prefix + "status:running")]
 
+    def queued_ids(self) -> list[str]:
+        return [self._text(m) for m in self.redis.smembers(self.prefix + "status:queued")]
+
     def page(self, principal: str, *, limit: int, cursor: str | None,
              status: str | None) -> JobPage:
         key = self.prefix + "jobs:" + principal
@@ -390,6 +398,18 @@ def _redis_guard(method: _Method) -> _Method:
     return guarded  # type: ignore[return-value]
 
 
+#: RQ job states in which RQ will still run the job.
+_RQ_PENDING = frozenset({JobStatus.QUEUED, JobStatus.STARTED, JobStatus.DEFERRED,
+                         JobStatus.SCHEDULED})
+
+
+def _fetch_rq_job(rq_job_id: str, connection: Redis) -> RQJob | None:
+    try:
+        return RQJob.fetch(rq_job_id, connection=connection)
+    except NoSuchJobError:
+        return None
+
+
 def _connect(url: str) -> Redis:
     return Redis.from_url(url, socket_timeout=10, socket_connect_timeout=5,
                           health_check_interval=30)
@@ -405,6 +425,10 @@ class RQJobQueue(JobQueue):
     """Jobs in Redis, run by RQ workers (``frod worker``); see the module docstring."""
 
     janitor_interval_s = 1.0
+    #: Seconds between two looks for queued jobs that no RQ job will run.
+    unqueued_sweep_s = 5.0
+    #: A queued job younger than this is never taken for one (its RQ job may be on its way).
+    unqueued_grace_s = 10.0
 
     def __init__(self, settings: Settings) -> None:
         super().__init__(settings)
@@ -534,10 +558,16 @@ class RQJobQueue(JobQueue):
 
     # Recovery ---------------------------------------------------------------------------------
     def _watch_leases(self) -> None:
+        last_sweep = 0.0
         while not self._stop.wait(self.janitor_interval_s):
             try:
                 self.recover_orphans()
-            except Exception:  # noqa: BLE001 - Redis may be briefly away; try again later
+                if time.monotonic() - last_sweep >= self.unqueued_sweep_s:
+                    last_sweep = time.monotonic()
+                    self.recover_unqueued()
+            except (RedisConnectionError, RedisTimeoutError) as exc:
+                _log.warning("lease check skipped: Redis is unreachable (%s)", exc)
+            except Exception:  # noqa: BLE001 - the janitor must outlive any one bad round
                 _log.exception("lease check failed")
 
     def recover_orphans(self) -> None:
@@ -552,6 +582,33 @@ class RQJobQueue(JobQueue):
                     self._enqueue(job_id, attempt, job.engine)
             elif verdict == "failed":
                 _log.warning("job %s lost its worker twice; it failed", job_id)
+
+    def recover_unqueued(self) -> None:
+        """Queue again the queued jobs that no RQ job will ever run.
+
+        That happens when a server dies between storing a job and queueing it, or when RQ
+        gave up on the RQ job (its work horse died) before the job started. Only jobs queued
+        for longer than :attr:`unqueued_grace_s` are looked at, so a submission in flight is
+        left alone; queueing one twice would be harmless anyway (the second run finds the job
+        taken and skips it).
+        """
+        ids = self.jobs.queued_ids()
+        if not ids:
+            return
+        pipe = self.redis.pipeline(transaction=False)
+        for job_id in ids:
+            pipe.hmget(self.jobs.prefix + "job:" + job_id, "status", "created", "attempts",
+                       "engine")
+        now = time.time()
+        for job_id, (status, created, attempts, engine) in zip(ids, pipe.execute()):
+            if status != b"queued" or not created or now - float(created) < self.unqueued_grace_s:
+                continue
+            attempt = int(attempts) + 1
+            rq_job = _fetch_rq_job(_rq_job_id(self.namespace, job_id, attempt), self.redis)
+            if rq_job is not None and rq_job.get_status(refresh=False) in _RQ_PENDING:
+                continue
+            _log.warning("job %s was queued with no worker job to run it; queued again", job_id)
+            self._enqueue(job_id, attempt, engine.decode())
 
 
 # ------------------------------------------------------------------------------------------------
@@ -573,27 +630,34 @@ def perform_job(job_id: str, attempt: int, namespace: str, engine: str,
     if not jobs.start(job_id, attempt, owner):
         return "skipped"
     geometry = jobs.geometry(job_id)
-    with tempfile.TemporaryDirectory(prefix="frod-job-") as folder:
-        job_dir = Path(folder) / job_id
+    folder = None
+    try:
+        folder = Path(tempfile.mkdtemp(prefix="frod-job-"))
+        job_dir = folder / job_id
         job_dir.mkdir()
         (job_dir / "geometry.json").write_bytes(geometry or b"{}")
-        try:
-            # The horse is single threaded here, so plain fork is safe and instant.
-            process = JobProcess(multiprocessing.get_context("fork"), job_dir, engine=engine,
-                                 max_triangles=max_triangles, test_hook=settings.test_hook,
-                                 timeout_s=timeout_s)
-        except Exception as exc:  # noqa: BLE001 - the job fails, the worker carries on
+        # The horse is single threaded here, so plain fork is safe and instant.
+        process = JobProcess(multiprocessing.get_context("fork"), job_dir, engine=engine,
+                             max_triangles=max_triangles, test_hook=settings.test_hook,
+                             timeout_s=timeout_s)
+    except Exception as exc:  # noqa: BLE001 - the job fails, the worker carries on
+        if is_storage_full(exc):
+            error = problem_body(507, "storage-full", f"The worker had no room for the job: "
+                                 f"{no_room_reason(exc)}.", title="Insufficient storage")
+        else:
             _log.exception("could not start job %s", job_id)
-            jobs.finish(job_id, owner, attempt, "failed", progress={}, result=None,
-                        error=problem_body(500, "job-start-failed", f"The job process could "
-                                           f"not start ({type(exc).__name__}).",
-                                           title="Job could not start"))
-            return "failed"
-        try:
-            status = _supervise(process, jobs, job_id, owner, attempt, job_dir)
-        finally:
-            process.kill()
-            process.close()
+            error = problem_body(500, "job-start-failed", f"The job process could not start "
+                                 f"({type(exc).__name__}).", title="Job could not start")
+        if folder is not None:
+            shutil.rmtree(folder, ignore_errors=True)
+        jobs.finish(job_id, owner, attempt, "failed", progress={}, result=None, error=error)
+        return "failed"
+    try:
+        status = _supervise(process, jobs, job_id, owner, attempt, job_dir)
+    finally:
+        process.kill()
+        process.close()
+        shutil.rmtree(folder, ignore_errors=True)
     return status
 
 
@@ -637,23 +701,64 @@ def _supervise(process: JobProcess, jobs: _RedisJobs, job_id: str, owner: str, a
 
 
 class _FrodWorker(Worker):
-    """An RQ worker without RQ's command channel.
+    """An RQ worker without RQ's command channel, that remembers being asked to stop.
 
     Jobs are cancelled through their record, not RQ's stop-job command, and the channel's
     listener thread would hold a warm shutdown (SIGTERM) up for a minute.
     """
 
+    #: Set by SIGTERM/SIGINT: the end of :meth:`work` was asked for, not caused by a failure.
+    stop_asked = False
+
     def subscribe(self) -> None:
         self.pubsub_thread = None
 
+    def request_stop(self, signum: Any, frame: Any) -> None:
+        self.stop_asked = True
+        super().request_stop(signum, frame)
+
+
+#: Seconds a worker that lost Redis waits before it starts again (doubling up to the maximum).
+WORKER_RESTART_S = (1.0, 30.0)
+
 
 def run_rq_worker(settings: Settings, *, burst: bool = False, name: str | None = None) -> int:
-    """Serve the namespace's RQ queue until stopped (or, with ``burst``, until it is empty)."""
+    """Serve the namespace's RQ queue until stopped (or, with ``burst``, until it is empty).
+
+    RQ's worker loop waits for Redis while it is idle, but quits when Redis goes away while it
+    runs a job (its bookkeeping fails). A worker that ends without being asked to stop is
+    therefore started again, under a new name (RQ may still list the old one), after a pause
+    that grows while Redis stays away: a Redis restart must not leave the queue without workers.
+    """
     # Imported before any fork, so every work horse starts with the mesher loaded.
     importlib.import_module("service.queue._runner")
 
-    redis = _connect(settings.redis_url)
-    queue = Queue(settings.redis_namespace, connection=redis)
-    worker = _FrodWorker([queue], connection=redis, name=name)
-    worker.work(burst=burst, logging_level="WARNING", with_scheduler=False)
+    delay, longest = WORKER_RESTART_S
+    for run in itertools.count():
+        worker = None
+        try:
+            redis = _connect(settings.redis_url)
+            queue = Queue(settings.redis_namespace, connection=redis)
+            worker = _FrodWorker([queue], connection=redis,
+                                 name=name if run == 0 or name is None else f"{name}-{run}")
+            worker.work(burst=burst, logging_level="WARNING", with_scheduler=False)
+            failure = None
+        except (RedisConnectionError, RedisTimeoutError) as exc:
+            failure = exc
+        if burst and failure is None:
+            return 0
+        if worker is not None and worker.stop_asked:
+            return 0
+        _log.warning("worker ended without being asked to (%s); starting again in %g s",
+                     failure or "its loop quit", delay)
+        stop_asked = threading.Event()
+        previous = {sig: signal.signal(sig, lambda *_: stop_asked.set())
+                    for sig in (signal.SIGTERM, signal.SIGINT)}
+        try:
+            if stop_asked.wait(delay):
+                return 0
+        finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+        delay = min(2 * delay, longest)
     return 0
