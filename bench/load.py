@@ -9,7 +9,8 @@ server limits each key to ``--per-key-limit`` active jobs, so some submissions g
 purpose; the clients wait the ``Retry-After`` and submit again.
 
 Afterwards every job a client was given is looked up again, and the server's own list is
-compared with them. Printed per backend: jobs/s, p50/p99 of submit-to-downloaded, 429s,
+compared with them. Printed per backend: jobs/s, p50/p99 of submit-to-downloaded (from the
+first submission, so with the waits the 429s imposed, and from the accepted one), 429s,
 errors (any other non-2xx answer, transport error, failed job or bad download) and lost jobs
 (accepted, then unknown to the server or never ended), plus jobs the server holds that no
 client knows of. The whole run is bounded by ``--time-limit`` seconds per backend.
@@ -182,6 +183,7 @@ class LoadReport:
     clients: int
     wall_s: float = 0.0
     latencies: list[float] = field(default_factory=list)
+    service_latencies: list[float] = field(default_factory=list)
     accepted: dict[str, str] = field(default_factory=dict)  # job id -> final status seen
     deliberate_429: int = 0
     errors: Counter = field(default_factory=Counter)
@@ -203,6 +205,8 @@ class LoadReport:
                 "jobs_per_s": round(self.succeeded / self.wall_s, 2) if self.wall_s else 0.0,
                 "p50_s": round(_percentile(self.latencies, 50), 3),
                 "p99_s": round(_percentile(self.latencies, 99), 3),
+                "service_p50_s": round(_percentile(self.service_latencies, 50), 3),
+                "service_p99_s": round(_percentile(self.service_latencies, 99), 3),
                 "deliberate_429": self.deliberate_429, "errors": self.error_count,
                 "error_kinds": dict(self.errors), "lost": len(self.lost),
                 "unknown_to_clients": self.unknown_to_clients,
@@ -212,7 +216,9 @@ class LoadReport:
         s = self.summary()
         kinds = ", ".join(f"{k}: {v}" for k, v in s["error_kinds"].items()) or "-"
         return (f"{s['backend']:>8}: {s['succeeded']}/{s['jobs']} jobs in {s['wall_s']} s, "
-                f"{s['jobs_per_s']} jobs/s, p50 {s['p50_s']} s, p99 {s['p99_s']} s, "
+                f"{s['jobs_per_s']} jobs/s, p50 {s['p50_s']} s, p99 {s['p99_s']} s "
+                f"(from the accepted submission: {s['service_p50_s']} s, "
+                f"{s['service_p99_s']} s), "
                 f"429s {s['deliberate_429']}, errors {s['errors']} ({kinds}), "
                 f"lost {s['lost']}, unknown to clients {s['unknown_to_clients']}, "
                 f"not started {s['not_started']}")
@@ -233,6 +239,7 @@ async def _one_job(http: httpx.AsyncClient, index: int, run_tag: str, body: byte
         if time.monotonic() > deadline:
             raise _Deadline
         attempts += 1
+        accepted_attempt = time.monotonic()
         try:
             response = await http.post("/v1/mesh-jobs", params={"engine": engine},
                                        content=body, headers=headers)
@@ -268,6 +275,7 @@ async def _one_job(http: httpx.AsyncClient, index: int, run_tag: str, body: byte
         report.errors[f"download {download.status_code}"] += 1
         return
     report.latencies.append(time.monotonic() - started)
+    report.service_latencies.append(time.monotonic() - accepted_attempt)
 
 
 async def _follow(http: httpx.AsyncClient, job: dict[str, Any], report: LoadReport,

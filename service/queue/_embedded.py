@@ -90,8 +90,8 @@ class _Supervisor:
         self.running: dict[str, _RunningJob] = {}
         self._context = multiprocessing.get_context(self.settings.job_start_method)
         if self.settings.job_start_method == "forkserver":
-            # Job processes fork from a server that has the mesher imported already.
-            self._context.set_forkserver_preload(["service.queue._runner"])
+            # Job processes fork from a server that has the mesher imported and warmed up.
+            self._context.set_forkserver_preload(["service.queue._preload"])
         self._stop = threading.Event()
         self._wake_r, self._wake_w = os.pipe()
         os.set_blocking(self._wake_r, False)

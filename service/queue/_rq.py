@@ -730,8 +730,8 @@ def run_rq_worker(settings: Settings, *, burst: bool = False, name: str | None =
     therefore started again, under a new name (RQ may still list the old one), after a pause
     that grows while Redis stays away: a Redis restart must not leave the queue without workers.
     """
-    # Imported before any fork, so every work horse starts with the mesher loaded.
-    importlib.import_module("service.queue._runner")
+    # Imported before any fork, so every work horse starts with the mesher loaded and warm.
+    importlib.import_module("service.queue._preload")
 
     delay, longest = WORKER_RESTART_S
     for run in itertools.count():
