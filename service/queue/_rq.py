@@ -38,7 +38,6 @@ from redis.exceptions import ConnectionError as RedisConnectionError
 from redis.exceptions import ResponseError
 from redis.exceptions import TimeoutError as RedisTimeoutError
 from rq import Queue, Worker, get_current_job
-from rq.exceptions import NoSuchJobError
 from rq.job import Job as RQJob
 from rq.job import JobStatus
 
@@ -399,15 +398,9 @@ def _redis_guard(method: _Method) -> _Method:
 
 
 #: RQ job states in which RQ will still run the job.
-_RQ_PENDING = frozenset({JobStatus.QUEUED, JobStatus.STARTED, JobStatus.DEFERRED,
-                         JobStatus.SCHEDULED})
-
-
-def _fetch_rq_job(rq_job_id: str, connection: Redis) -> RQJob | None:
-    try:
-        return RQJob.fetch(rq_job_id, connection=connection)
-    except NoSuchJobError:
-        return None
+_RQ_PENDING = frozenset(status.value for status in (
+    JobStatus.CREATED, JobStatus.QUEUED, JobStatus.STARTED, JobStatus.DEFERRED,
+    JobStatus.SCHEDULED, JobStatus.RATE_LIMITED, JobStatus.READY_TO_ENQUEUE))
 
 
 def _connect(url: str) -> Redis:
@@ -600,15 +593,21 @@ class RQJobQueue(JobQueue):
             pipe.hmget(self.jobs.prefix + "job:" + job_id, "status", "created", "attempts",
                        "engine")
         now = time.time()
-        for job_id, (status, created, attempts, engine) in zip(ids, pipe.execute()):
-            if status != b"queued" or not created or now - float(created) < self.unqueued_grace_s:
-                continue
-            attempt = int(attempts) + 1
-            rq_job = _fetch_rq_job(_rq_job_id(self.namespace, job_id, attempt), self.redis)
-            if rq_job is not None and rq_job.get_status(refresh=False) in _RQ_PENDING:
+        stale = [(job_id, int(attempts) + 1, engine.decode())
+                 for job_id, (status, created, attempts, engine) in zip(ids, pipe.execute())
+                 if status == b"queued" and created
+                 and now - float(created) >= self.unqueued_grace_s]
+        if not stale:
+            return
+        # The state RQ holds for the RQ job of each one's next attempt (None: no such job).
+        pipe = self.redis.pipeline(transaction=False)
+        for job_id, attempt, _ in stale:
+            pipe.hget(RQJob.key_for(_rq_job_id(self.namespace, job_id, attempt)), "status")
+        for (job_id, attempt, engine), rq_status in zip(stale, pipe.execute()):
+            if rq_status is not None and rq_status.decode() in _RQ_PENDING:
                 continue
             _log.warning("job %s was queued with no worker job to run it; queued again", job_id)
-            self._enqueue(job_id, attempt, engine.decode())
+            self._enqueue(job_id, attempt, engine)
 
 
 # ------------------------------------------------------------------------------------------------
