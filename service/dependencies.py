@@ -35,7 +35,8 @@ ANONYMOUS = "anonymous"
 JOB_ID_PATTERN = re.compile(r"[A-Za-z0-9_-]{22}")
 
 _bearer = HTTPBearer(auto_error=False, description="API key, required only when the server "
-                     "is configured with FROD_API_KEYS.")
+                     "is configured with FROD_API_KEYS or FROD_API_KEY_HASHES. A read-only "
+                     "key may only read (GET).")
 
 
 def get_settings(request: Request) -> Settings:
