@@ -8,7 +8,8 @@
 #   FROD_REDIS_IMAGE     Redis image (default redis:7-alpine); docker/redis.Dockerfile makes one
 #                        from Debian's redis-server where no registry is reachable
 #   FROD_API_PORT, FROD_EMBEDDED_PORT   loopback ports published for the API (8000, 8001)
-#   FROD_API_KEYS, FROD_CORS_ORIGINS    passed to the API when set (see service/settings.py)
+#   FROD_API_KEYS, FROD_API_KEY_HASHES, FROD_CORS_ORIGINS   passed on when set
+#                        (see service/settings.py)
 # Behind a TLS-inspecting proxy give pip its CA on the command line:
 #   docker compose -f docker/compose.yaml build --build-arg PIP_CERT="$(cat corporate-ca.pem)"
 # (and PIP_INDEX_URL=... for another index).
@@ -40,6 +41,7 @@ x-frod-rq-env: &frod-rq-env
   FROD_JOB_TIMEOUT_S: ${FROD_JOB_TIMEOUT_S:-600}
   FROD_MAX_TRIANGLES: ${FROD_MAX_TRIANGLES:-5000000}
   FROD_API_KEYS:
+  FROD_API_KEY_HASHES:
 
 services:
   redis:
