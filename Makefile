@@ -58,3 +58,21 @@ clean:
 .PHONY: test-container
 test-container: $(STAMP)
 	FROD_CONTAINER_TESTS=1 $(PY) -m pytest -q -m container tests/test_container.py
+
+# Long fuzz run of tests/test_fuzz_mesher.py: 20 000 hypothesis examples (10 000 geometries meshed).
+.PHONY: fuzz
+fuzz: $(STAMP)
+	HYPOTHESIS_PROFILE=fuzz $(PY) -m pytest -q tests/test_fuzz_mesher.py --hypothesis-show-statistics
+
+# Coverage-guided fuzzing (atheris) of the loader and of the whole mesher, FUZZ_SECONDS each.
+# Findings are written to tests/fuzz/regressions/, which the test suite replays.
+FUZZ_SECONDS ?= 120
+FUZZ_FLAGS = -max_total_time=$(FUZZ_SECONDS) -timeout=20 -rss_limit_mb=2048 -print_final_stats=1
+.PHONY: fuzz-atheris
+fuzz-atheris: $(STAMP)
+	$(PY) -c 'import atheris' 2>/dev/null || $(PY) -m pip install --quiet atheris
+	mkdir -p .cache/fuzz/loader .cache/fuzz/mesher tests/fuzz/regressions
+	$(PY) tests/fuzz/fuzz_loader.py $(FUZZ_FLAGS) -max_len=4096 \
+		-artifact_prefix=tests/fuzz/regressions/loader- .cache/fuzz/loader tests/fuzz/corpus/loader
+	$(PY) tests/fuzz/fuzz_mesher.py $(FUZZ_FLAGS) -max_len=512 \
+		-artifact_prefix=tests/fuzz/regressions/mesher-raw- .cache/fuzz/mesher tests/fuzz/corpus/mesher
