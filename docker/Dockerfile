@@ -40,6 +40,8 @@ RUN mkdir -p /pip-config \
 
 # ---- build: compile the Cython kernels into a wheel, install it into a virtual environment ----
 FROM ${BASE} AS build
+# Lets a cache clean-up tell this stage's superseded images from everything else.
+LABEL io.frod.stage="build"
 ENV PIP_CONFIG_FILE=/etc/pip-build/pip.conf \
     PIP_DISABLE_PIP_VERSION_CHECK=1 \
     PIP_NO_CACHE_DIR=1 \

@@ -54,6 +54,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 CACHE = Path(os.environ.get("FROD_CONTAINER_CACHE", ROOT / ".cache" / "container"))
 IMAGE = os.environ.get("FROD_CONTAINER_IMAGE", "localhost/frod:container-test")
+BUILD_STAGE_IMAGE = "localhost/frod-build-stage:container-test"
 REDIS_IMAGE = "localhost/frod-redis:container-test"
 RQ_WORKER_COUNTS = ("import json, os, redis, rq; "
                     "c = redis.Redis.from_url(os.environ['FROD_REDIS_URL']); "
@@ -267,19 +268,37 @@ def source_tree(which: str) -> Path:
 
 
 def build_image(base: str, source: Path) -> float:
-    cmd = ["podman", "build", "--format", "docker", "--network", "host", "--pull=never",
-           "--layers", "-f", str(source / "docker/Dockerfile"),
-           "--ignorefile", str(source / "docker/Dockerfile.dockerignore"),
-           "--build-arg", f"BASE={base}", "-t", IMAGE]
+    args = ["--format", "docker", "--network", "host", "--pull=never", "--layers",
+            "-f", str(source / "docker/Dockerfile"),
+            "--ignorefile", str(source / "docker/Dockerfile.dockerignore"),
+            "--build-arg", f"BASE={base}"]
     if HOST_CA_BUNDLE.exists():
-        cmd += ["--volume", f"{HOST_CA_BUNDLE}:{BUILD_CA_PATH}:ro",
-                "--build-arg", f"PIP_CERT={BUILD_CA_PATH}"]
+        args += ["--volume", f"{HOST_CA_BUNDLE}:{BUILD_CA_PATH}:ro",
+                 "--build-arg", f"PIP_CERT={BUILD_CA_PATH}"]
     index = host_pip_index()
     if index:
-        cmd += ["--build-arg", f"PIP_INDEX_URL={index}"]
+        args += ["--build-arg", f"PIP_INDEX_URL={index}"]
     started = time.monotonic()
-    run(cmd + [str(source)], timeout=3600, output=CACHE / "build.log")
-    return time.monotonic() - started
+    run(["podman", "build", *args, "-t", IMAGE, str(source)], timeout=3600,
+        output=CACHE / "build.log")
+    elapsed = time.monotonic() - started
+    keep_build_stage(args, source, f"{BUILD_STAGE_IMAGE}-image")
+    return elapsed
+
+
+def keep_build_stage(args: list[str], source: Path, tag: str,
+                     env: dict[str, str] | None = None) -> None:
+    """Tag the build stage of the image just built, then prune superseded frod images.
+
+    Each rebuild leaves the previous runtime image and build stage untagged. Pruning those
+    would also drop the layer cache of the current build stage unless that stage holds a tag:
+    the build is repeated up to that stage with the same ``args`` (all cached) to give it one.
+    """
+    run(["podman", "build", *args, "--target", "build", "-t", tag, str(source)], env=env,
+        output=CACHE / "build-stage.log", quiet=True)
+    for label in ("io.frod.stage=build", "org.opencontainers.image.title=frod"):
+        run(["podman", "image", "prune", "-f", "--filter", f"label={label}"], capture=True,
+            quiet=True)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -466,6 +485,11 @@ def exercise_compose(base_image: str, source: Path, report: dict[str, Any]) -> N
         timeout=3600, quiet=True)
     section["build_s"] = round(time.monotonic() - started, 1)
     log(f"  -> exit 0 in {section['build_s']} s  (output: {CACHE / 'compose-build.log'})")
+    # The arguments podman-compose gave podman build, so that the stage comes from its cache.
+    keep_build_stage(["-f", str(source / "docker/Dockerfile"),
+                      "--build-arg", f"BASE={base_image}", *build_args], source,
+                     f"{BUILD_STAGE_IMAGE}-compose", env=env)
+    volumes_before = volume_names()
     try:
         # Named services: podman-compose 1.0 ignores `profiles` and would start `embedded` too.
         run(compose + ["up", "-d", "--no-build", "redis", "api", "worker"], env=env,
@@ -488,17 +512,37 @@ def exercise_compose(base_image: str, source: Path, report: dict[str, Any]) -> N
         section["rq_successful_jobs"] = json.loads(run(
             ["podman", "exec", workers[0], "python", "-c", RQ_WORKER_COUNTS], capture=True).stdout)
     finally:
-        logs = []
-        for name in run(["podman", "ps", "-a", "--filter",
-                         f"label=io.podman.compose.project={project}", "--format",
-                         "{{.Names}}"], capture=True, check=False).stdout.split():
-            result = run(["podman", "logs", name], capture=True, check=False, quiet=True)
-            logs.append(f"==> {name} <==\n{result.stdout}{result.stderr}")
-        (CACHE / "compose.log").write_text("\n".join(logs))
-        run(compose + ["down", "-v"], env=env, check=False, output=CACHE / "compose-down.log")
-        section["left_behind"] = run(
-            ["podman", "ps", "-a", "-q", "--filter", f"label=io.podman.compose.project={project}"],
-            capture=True, check=False).stdout.split()
+        tear_down_compose(compose, project, env, section, volumes_before)
+
+
+def volume_names() -> list[str]:
+    return run(["podman", "volume", "ls", "-q"], capture=True, quiet=True).stdout.split()
+
+
+def tear_down_compose(compose: list[str], project: str, env: dict[str, str],
+                      section: dict[str, Any], volumes_before: list[str]) -> None:
+    """Stop the stack (SIGTERM first), keep its logs, remove it with every volume and network."""
+    label = f"label=io.podman.compose.project={project}"
+    names = run(["podman", "ps", "-a", "--filter", label, "--format", "{{.Names}}"],
+                capture=True, check=False).stdout.split()
+    if names:
+        run(["podman", "stop", "-t", "30", *names], check=False, capture=True)
+    logs = []
+    for name in names:
+        result = run(["podman", "logs", name], capture=True, check=False, quiet=True)
+        logs.append(f"==> {name} <==\n{result.stdout}{result.stderr}")
+    (CACHE / "compose.log").write_text("\n".join(logs))
+    # podman-compose 1.0's `down -v` removes the named volumes but neither the anonymous ones
+    # (the image's VOLUME) nor the network.
+    if names:
+        run(["podman", "rm", "-f", "-v", *names], check=False, capture=True)
+    run(compose + ["down", "-v"], env=env, check=False, output=CACHE / "compose-down.log")
+    run(["podman", "network", "rm", "-f", f"{project}_default"], check=False, capture=True)
+    section["left_behind"] = run(["podman", "ps", "-a", "-q", "--filter", label],
+                                 capture=True, check=False).stdout.split()
+    section["volumes_left_behind"] = sorted(set(volume_names()) - set(volumes_before))
+    section["network_left_behind"] = run(
+        ["podman", "network", "exists", f"{project}_default"], check=False).returncode == 0
 
 
 def shared_geometry(name: str) -> Path:

@@ -95,3 +95,5 @@ def test_compose_stack_meshes_through_rq_workers(report: dict[str, Any]) -> None
     assert compose["gmsh"]["physical_groups"] == report["gmsh"]["physical_groups"]
     assert set(compose["healthcheck_rc"].values()) == {0}
     assert compose["left_behind"] == []
+    assert compose["volumes_left_behind"] == []
+    assert compose["network_left_behind"] is False
