@@ -623,6 +623,22 @@ def test_a_billion_triangle_geometry_fails_fast_with_mesh_limit_exceeded() -> No
     assert outcome.seconds < FAIL_FAST_S, f"failed only after {outcome.seconds:.1f} s"
 
 
+@pytest.mark.parametrize("budget_mb", [8, 16, 24, 32])
+@pytest.mark.parametrize("name", ["box", "naca0012-wake-ns"])
+def test_an_address_space_limit_gives_memory_error_never_a_crash(name: str, budget_mb: int,
+                                                                 shared_dir: Path) -> None:
+    """What a per-job RLIMIT_AS would do: under a tight limit the mesher either finishes or
+    raises MemoryError; the compiled kernels never die of a failed allocation."""
+    import numpy.random  # noqa: F401 - the loader's first use would import it under the limit
+
+    document = ({"format": "frod.geometry/1",
+                 "curves": [{"name": "box", "kind": "wall", "points": _box(0.15, 300)}]}
+                if name == "box" else json.loads((shared_dir / "geometries" / f"{name}.json")
+                                                 .read_text()))
+    outcome = mesh_guarded(document, max_triangles=None, memory_budget=budget_mb << 20)
+    assert outcome.status == "mesh" or outcome.error_type == "MemoryError", outcome.describe()
+
+
 # --------------------------------------------------------------------------------------------
 # Kept inputs: atheris crash inputs and minimal failing examples
 # --------------------------------------------------------------------------------------------

@@ -16,6 +16,7 @@ Python code of ``mesher_core`` is coverage-instrumented; the Cython kernels run 
 from __future__ import annotations
 
 import sys
+from fractions import Fraction
 from pathlib import Path
 
 import atheris
@@ -35,15 +36,32 @@ def check_one_input(data: bytes) -> None:
         if not str(error):
             raise AssertionError("GeometryError without a message") from error
         return
-    area = geometry.fluid_area()
-    # Known: the shoelace sum loses the area when coordinates span more than ~1e15 (pinned by
-    # test_fluid_area_of_a_loop_with_a_far_vertex); only smaller ranges are held to it.
-    spread = max(abs(float(v)) for c in geometry.curves for v in c.points.ravel())
-    if not area > 0 and spread < 1e12:
-        raise AssertionError(f"a loaded geometry with fluid area {area!r}")
+    _check_area(geometry)
     again = mesher_core.load_geometry(geometry.to_dict())
     if [loop.depth for loop in again.loops()] != [loop.depth for loop in geometry.loops()]:
         raise AssertionError("to_dict does not reload to the same loops")
+
+
+def _check_area(geometry: mesher_core.Geometry) -> None:
+    """``fluid_area()`` within the rounding error of a shoelace sum of the exact area.
+
+    Not exact: that it is not is pinned by ``test_fluid_area_of_a_loop_with_a_far_vertex``; a
+    larger error than the sum's own rounding would be a new bug.
+    """
+    points = geometry.boundary_graph().points
+    exact = Fraction(0)
+    allowance = 0.0
+    for loop in geometry.loops():
+        ring = [tuple(Fraction(float(v)) for v in points[i]) for i in loop.nodes]
+        x0, y0 = ring[0]
+        twice = sum((a[0] - x0) * (b[1] - y0) - (b[0] - x0) * (a[1] - y0)
+                    for a, b in zip(ring, ring[1:] + ring[:1]))
+        exact += abs(twice) / 2 if loop.depth % 2 == 0 else -abs(twice) / 2
+        reach = max(float(max(abs(x - x0), abs(y - y0))) for x, y in ring)
+        allowance += 8 * len(ring) * 2.0 ** -52 * reach * reach
+    area = geometry.fluid_area()
+    if not exact > 0 or abs(Fraction(area) - exact) > Fraction(allowance):
+        raise AssertionError(f"fluid area {area!r}, exactly {float(exact)!r}")
 
 
 def main() -> None:
