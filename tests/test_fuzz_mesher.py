@@ -623,6 +623,27 @@ def test_a_billion_triangle_geometry_fails_fast_with_mesh_limit_exceeded() -> No
     assert outcome.seconds < FAIL_FAST_S, f"failed only after {outcome.seconds:.1f} s"
 
 
+@pytest.mark.xfail(strict=True, reason=(
+    "superlinear initial/background triangulation of long runs of exactly collinear boundary "
+    "nodes: a square of 32 000 nodes takes ~7x as long as a circle of 32 000 (64 000: 9-30 s vs "
+    "0.7-1 s), so such a geometry cannot even fail fast on its budget"))
+def test_collinear_boundary_runs_triangulate_as_fast_as_a_circle() -> None:
+    per_side = 8_000
+    spacing = 1e-3
+    square = {"format": "frod.geometry/1", "curves": [
+        {"name": "box", "kind": "wall", "points": _box(per_side * spacing / 2, per_side)}]}
+    circle = {"format": "frod.geometry/1", "curves": [
+        {"name": "ring", "kind": "wall",
+         "points": _circle(4 * per_side * spacing / (2 * np.pi), 4 * per_side)}]}
+    seconds = {}
+    for name, document in (("square", square), ("circle", circle)):
+        # A budget of one triangle: the estimate from the background stops it before any row.
+        outcome = mesh_guarded(document, max_triangles=1, timeout_s=60)
+        assert outcome.error_type == "MeshLimitExceeded", outcome.describe()
+        seconds[name] = outcome.seconds
+    assert seconds["square"] < 3 * seconds["circle"] + 0.5, seconds
+
+
 @pytest.mark.parametrize("budget_mb", [8, 16, 24, 32])
 @pytest.mark.parametrize("name", ["box", "naca0012-wake-ns"])
 def test_an_address_space_limit_gives_memory_error_never_a_crash(name: str, budget_mb: int,
