@@ -44,6 +44,9 @@ class Settings(BaseSettings):
         Largest mesh a job may produce; a job that would exceed it fails cleanly.
     job_timeout_s : float
         Wall-clock limit of one job run; its process is killed when it is exceeded.
+    job_memory_mb : int
+        Address-space limit of each job process in MiB (default 4096; 0: none). A job that
+        needs more fails with ``memory-limit-exceeded`` instead of exhausting the machine.
     max_concurrent_jobs : int
         Number of job processes that may run at once (default: the number of CPUs). With the
         ``rq`` backend the number of ``frod worker`` processes sets it instead.
@@ -94,6 +97,7 @@ class Settings(BaseSettings):
     max_points: int = Field(default=200_000, ge=3)
     max_triangles: int = Field(default=5_000_000, ge=1)
     job_timeout_s: float = Field(default=600.0, gt=0)
+    job_memory_mb: int = Field(default=4096, ge=0)
     max_concurrent_jobs: int = Field(default_factory=_default_concurrency, ge=1)
     api_keys: Annotated[list[SecretStr], NoDecode] = Field(default_factory=list)
     api_key_hashes: Annotated[list[str], NoDecode] = Field(default_factory=list, repr=False)

@@ -242,7 +242,8 @@ class _Supervisor:
                                      test_hook=self.settings.test_hook,
                                      timeout_s=self.settings.job_timeout_s,
                                      cancel_grace_s=self.cancel_grace_s,
-                                     ready_formats=self.ready_formats)
+                                     ready_formats=self.ready_formats,
+                                     memory_mb=self.settings.job_memory_mb)
             except Exception as exc:  # noqa: BLE001 - a job that cannot start fails, not us
                 _log.exception("could not start job %s", job_id)
                 self.store.finish(job_id, "failed", owner=self.owner, attempt=attempt,

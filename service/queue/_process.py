@@ -65,17 +65,19 @@ class JobProcess:
         How long a cancelled job may take to stop by itself before it is killed.
     ready_formats : tuple of str
         Download formats the job process writes itself (see ``job_process_main``).
+    memory_mb : int
+        Address-space limit of the job process in MiB (0: none).
     """
 
     def __init__(self, context: Any, job_dir: Path, *, engine: str, max_triangles: int | None,
                  test_hook: str | None, timeout_s: float, cancel_grace_s: float = 0.3,
-                 ready_formats: tuple[str, ...] = ()) -> None:
+                 ready_formats: tuple[str, ...] = (), memory_mb: int = 0) -> None:
         control_r, self._control = context.Pipe(duplex=False)
         self._reports, reports_w = context.Pipe(duplex=False)
         self.process = context.Process(
             target=job_process_main, name=f"frod-job-{Path(job_dir).name}", daemon=True,
             args=(str(job_dir), engine, max_triangles, test_hook, control_r, reports_w,
-                  ready_formats))
+                  ready_formats, memory_mb))
         self.process.start()
         # Our copies of the child's ends must go, or end-of-file would never be seen.
         control_r.close()

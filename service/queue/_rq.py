@@ -638,7 +638,7 @@ def perform_job(job_id: str, attempt: int, namespace: str, engine: str,
         # The horse is single threaded here, so plain fork is safe and instant.
         process = JobProcess(multiprocessing.get_context("fork"), job_dir, engine=engine,
                              max_triangles=max_triangles, test_hook=settings.test_hook,
-                             timeout_s=timeout_s)
+                             timeout_s=timeout_s, memory_mb=settings.job_memory_mb)
     except Exception as exc:  # noqa: BLE001 - the job fails, the worker carries on
         if is_storage_full(exc):
             error = problem_body(507, "storage-full", f"The worker had no room for the job: "

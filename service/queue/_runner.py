@@ -103,6 +103,11 @@ def mesher_problem(exc: BaseException) -> dict[str, Any]:
         return problem_body(500, "triangulation-failed", str(exc), title="Triangulation failed")
     if isinstance(exc, mesher_core.MesherError):
         return problem_body(500, "meshing-failed", str(exc), title="Meshing failed")
+    if isinstance(exc, MemoryError):
+        return problem_body(422, "memory-limit-exceeded",
+                            "The job needed more memory than a job may use (FROD_JOB_MEMORY_MB); "
+                            "coarsen the boundary spacing or lower the triangle count.",
+                            title="Mesh too large for the memory budget")
     # A bug: name the exception class, keep the traceback in the server log only.
     return problem_body(500, "internal-error",
                         f"The mesher failed unexpectedly ({type(exc).__name__}).",
@@ -175,9 +180,23 @@ class _Throttle:
         return False
 
 
+def limit_memory(megabytes: int) -> None:
+    """Cap this process's address space (0: no cap), so a runaway job fails with MemoryError
+    instead of pushing the machine into swap or the kernel's OOM killer."""
+    if megabytes <= 0:
+        return
+    import resource
+
+    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+    limit = megabytes * 1024 * 1024
+    if hard != resource.RLIM_INFINITY:
+        limit = min(limit, hard)
+    resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
+
+
 def job_process_main(job_dir: str, engine: str, max_triangles: int | None,
                      test_hook: str | None, control: Any, reports: Any,
-                     ready_formats: tuple[str, ...] = ()) -> None:
+                     ready_formats: tuple[str, ...] = (), memory_mb: int = 0) -> None:
     """Entry point of an embedded job process.
 
     Parameters
@@ -197,6 +216,7 @@ def job_process_main(job_dir: str, engine: str, max_triangles: int | None,
         so the most requested one costs the server nothing when it is asked for.
     """
     logging.basicConfig(stream=sys.stderr, level=logging.INFO)
+    limit_memory(memory_mb)
     cancel = threading.Event()
 
     def watch_supervisor() -> None:

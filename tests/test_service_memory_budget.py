@@ -1,0 +1,66 @@
+"""A job that needs more memory than its budget fails cleanly with a reason, in its own process."""
+
+from __future__ import annotations
+
+import multiprocessing
+import resource
+
+import numpy as np
+
+from service.queue._process import JobProcess
+from service.queue._runner import limit_memory, mesher_problem
+
+
+def _disc(radius: float, n: int) -> dict:
+    angle = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
+    points = np.column_stack([radius * np.cos(angle), radius * np.sin(angle)])
+    return {"format": "frod.geometry/1",
+            "curves": [{"name": "wall", "kind": "wall", "points": points.tolist()}]}
+
+
+def _probe(megabytes, queue):
+    limit_memory(megabytes)
+    queue.put(resource.getrlimit(resource.RLIMIT_AS)[0])
+    try:
+        bytearray(4 * megabytes * 1024 * 1024)
+        queue.put("allocated")
+    except MemoryError:
+        queue.put("MemoryError")
+
+
+def test_limit_memory_caps_the_address_space_of_the_process():
+    context = multiprocessing.get_context("fork")
+    queue = context.Queue()
+    child = context.Process(target=_probe, args=(2048, queue))
+    child.start()
+    child.join(60)
+    assert child.exitcode == 0
+    assert queue.get(timeout=5) == 2048 * 1024 * 1024
+    assert queue.get(timeout=5) == "MemoryError"
+
+
+def test_memory_error_is_a_clear_problem():
+    problem = mesher_problem(MemoryError())
+    assert problem["status"] == 422 and problem["type"].endswith("memory-limit-exceeded")
+    assert "FROD_JOB_MEMORY_MB" in problem["detail"]
+
+
+def test_a_job_over_its_memory_budget_fails_with_the_reason(tmp_path):
+    import json
+    import time
+
+    job_dir = tmp_path / "job"
+    job_dir.mkdir()
+    # about 3e6 triangles: far more than 700 MiB of address space holds
+    (job_dir / "geometry.json").write_text(json.dumps(_disc(1.0, 2500)))
+    process = JobProcess(multiprocessing.get_context("fork"), job_dir, engine="frod",
+                         max_triangles=None, test_hook=None, timeout_s=120, memory_mb=700)
+    deadline = time.monotonic() + 120
+    while not process.done and time.monotonic() < deadline:
+        process.poll()
+        process.enforce(cancel_requested=False)
+        time.sleep(0.05)
+    outcome = process.outcome()
+    process.close()
+    assert outcome.status == "failed"
+    assert "memory" in json.dumps(outcome.error).lower(), outcome
