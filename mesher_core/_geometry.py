@@ -47,9 +47,11 @@ LAYER_LAWS = ("exact", "supercircle")
 DEFAULT_TOLERANCE = 0.6
 TOLERANCE_RANGE = (0.5, 1.0)
 MAX_NAME_LENGTH = 64
-# Exact predicates evaluate products of coordinate differences; beyond this magnitude they could
-# overflow, so such coordinates are refused like non-finite ones.
+# Exact predicates evaluate products of up to four coordinate differences; beyond this
+# magnitude they could overflow, so such coordinates are refused like non-finite ones.
 COORDINATE_LIMIT = 1e100
+# ... and below this one (other than 0) they could underflow to zero and lose their sign.
+COORDINATE_FLOOR = 1e-40
 
 _NAME_PATTERN = re.compile(r"[A-Za-z_][A-Za-z0-9_.-]*")
 _TOP_FIELDS = ("format", "curves", "layers", "disconnect", "tolerance")
@@ -599,12 +601,18 @@ def _read_points(raw: Any, where: tuple, name: str) -> np.ndarray:
                             curve=name)
     # Normalise -0.0 to 0.0 so that equal coordinates are equal bit for bit.
     points += 0.0
-    bad = ~(np.abs(points) <= COORDINATE_LIMIT)
+    magnitude = np.abs(points)
+    bad = ~(magnitude <= COORDINATE_LIMIT) | ((magnitude > 0) & (magnitude < COORDINATE_FLOOR))
     if bad.any():
         index, axis = (int(i) for i in np.argwhere(bad)[0])
         value = points[index, axis]
-        detail = ("coordinate is not finite" if not math.isfinite(value)
-                  else f"coordinate {float(value)!r} exceeds the limit {COORDINATE_LIMIT:g}")
+        if not math.isfinite(value):
+            detail = "coordinate is not finite"
+        elif abs(value) > COORDINATE_LIMIT:
+            detail = f"coordinate {float(value)!r} exceeds the limit {COORDINATE_LIMIT:g}"
+        else:
+            detail = (f"coordinate {float(value)!r} is below {COORDINATE_FLOOR:g} in magnitude "
+                      "(use 0, or rescale the geometry)")
         raise GeometryError(detail, pointer=_pointer(*where, "points", index, axis),
                             curve=name, point=index)
     return points

@@ -427,6 +427,8 @@ CASES: dict[str, Case] = {
                           "/curves/2/points/1/1", "wake", 1, "not finite"),
     "beyond the exact range": Case(_replace_points("wake", [[1, 0.5], [1e300, 0.5]]),
                                    "/curves/2/points/1/0", "wake", 1, "exceeds the limit"),
+    "below the exact range": Case(_replace_points("wake", [[1, 0.5], [1.5, 1e-297]]),
+                                  "/curves/2/points/1/1", "wake", 1, "below 1e-40"),
     # too few points
     "closed curve of two points": Case(_replace_points("body", [[0, 0], [1, 0]]),
                                        "/curves/1/points", "body", None, "at least 3 points"),

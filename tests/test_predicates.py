@@ -255,7 +255,10 @@ def test_incircle_decimal_magnitudes(incircle: Callable[..., float], magnitude: 
 
 # ------------------------------------------------------------------------------ hypothesis
 
-coordinate = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False, allow_infinity=False)
+# The predicates are exact while products of four coordinate differences neither overflow nor
+# underflow; the geometry loader refuses non-zero coordinates below 1e-40 in magnitude.
+coordinate = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False,
+                       allow_infinity=False).filter(lambda x: x == 0.0 or abs(x) >= 1e-40)
 point = st.tuples(coordinate, coordinate)
 tiny_steps = st.integers(min_value=-40, max_value=40)
 
