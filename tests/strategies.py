@@ -366,7 +366,8 @@ def valid_geometries(draw, *, max_depth: int = 3, allow_layers: bool = True) -> 
     for index, name in zip(order, names):
         kind, closed, points = raw_curves[index]
         curve: dict[str, Any] = {"name": name, "kind": kind,
-                                 "points": [[scale * x + ox, scale * y + oy] for x, y in points]}
+                                 "points": [[_flush(scale * x + ox), _flush(scale * y + oy)]
+                                            for x, y in points]}
         if kind == "wake" or not closed or draw(st.booleans()):
             curve["closed"] = closed
         curves.append(curve)
@@ -389,6 +390,12 @@ def valid_geometries(draw, *, max_depth: int = 3, allow_layers: bool = True) -> 
     if draw(st.booleans()):
         document["tolerance"] = draw(st.floats(0.5, 1.0))
     return document
+
+
+def _flush(value: float) -> float:
+    """Rounding noise about zero (e.g. 1e-51) as 0: the format refuses magnitudes below 1e-40,
+    and no feature of these geometries is anywhere near that small."""
+    return 0.0 if abs(value) < 1e-30 else value
 
 
 def _oriented(loop: LoopPlan, closing: bool = True) -> list[Point]:
