@@ -69,7 +69,7 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
         progress(Progress("background", nodes=tri.n_vertices))
     wedges = None
     if geometry.layers is not None:
-        wedges = build_wedges(tri, geometry, graph, background.spacing)
+        wedges = build_wedges(tri, geometry, graph, background.spacing, max_triangles)
         if progress is not None:
             progress(Progress("wedges", rows=wedges.rows, nodes=tri.n_vertices))
     n_before_rows = tri.n_vertices

@@ -381,16 +381,6 @@ def _features(document: dict) -> None:
 # step around their triggers so that they keep looking for new bugs; delete an entry when its
 # regression test starts to pass (strict xfail makes that test fail as a reminder).
 def _known_bug(document: dict) -> str | None:
-    layers = document.get("layers") or {}
-    if layers.get("law") == "supercircle" and layers["max_aspect_ratio"] > 1:
-        # test_supercircle_layers_with_many_layers_do_not_hang: K = ln Sigma / ln q layers.
-        faces = [math.dist(a, b) for c in document["curves"] if c["kind"] in ("wall", "wake")
-                 for a, b in zip(c["points"], c["points"][1:])]
-        if faces:
-            ratio = layers["max_aspect_ratio"]
-            q = 1 + max(faces) / layers["thickness"] * (1 - 1 / ratio)
-            if math.log(ratio) / math.log(q) > 1000:
-                return "supercircle law with thousands of layers"
     return None
 
 
@@ -451,13 +441,10 @@ def _island_with_a_thick_layer(law: str) -> dict:
         "layers": {"thickness": 0.3, "max_aspect_ratio": 10, "law": law}}
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "supercircle layers with a thickness far above the longest wall face (q = 1 + 1.8e-4, "
-    "K = ln 10 / ln q = 12 800 layers) hang: Layers law supercircle_exponent (wedges/_law.py) "
-    "bisects 100 times per layer interface and is recomputed at every height() call, so "
-    "build_wedges runs for minutes; the exact law fails in ~7 s with MeshLimitExceeded "
-    "(genuinely: min(h, v) ~ 6e-6 everywhere)"))
 def test_supercircle_layers_with_many_layers_do_not_hang() -> None:
+    """Found by the fuzzer: 12 800 supercircle layers (thickness far above the longest wall
+    face) ran for minutes; the exponent is now fitted once and the layers' budget is checked
+    before the first row."""
     outcome = mesh_guarded(_island_with_a_thick_layer("supercircle"), timeout_s=15)
     assert outcome.status == "mesh" or outcome.error_type == "MeshLimitExceeded", \
         outcome.describe()

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._exceptions import MeshLimitExceeded
 from .._geometry import BoundaryGraph, Geometry
 from ..kernel._cdt_cy import Triangulation
 from ._law import LayerLaw, longest_wall_face
@@ -164,12 +165,15 @@ def _free_distance(origins: np.ndarray, normals: np.ndarray, own: np.ndarray,
 
 
 def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
-                 spacing=None) -> WedgeLayers:
+                 spacing=None, max_triangles: int | None = None) -> WedgeLayers:
     """Grow the stretched wedges of ``geometry.layers`` into ``tri`` (classified, initial).
 
     ``spacing`` (the background spacing field), when given, stops a column whose cells grow
     wider than ``SEAM_WIDTH`` isotropic spacings (a fan around a leading edge), so that the
     outermost wedges meet isotropic cells of about their own size.
+
+    ``max_triangles``, when given, is checked before the first row against the wedges the
+    law asks for (two triangles per layer and string node) and after every row.
     """
     layers = geometry.layers
     kinds = np.array([c.kind for c in geometry.curves])
@@ -183,6 +187,12 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
         return result
     strings = build_strings(geometry, graph, tri.triangles())
     result.strings = len(strings)
+    if max_triangles is not None:
+        wanted = 2 * law.n_layers * sum(len(s.nodes) for s in strings)
+        if wanted > max_triangles:
+            raise MeshLimitExceeded(f"the stretched layers alone would need about {wanted} "
+                                    f"triangles ({law.n_layers} layers), more than the limit of "
+                                    f"{max_triangles}")
     stretched_segment = np.isin(kinds[graph.segment_curve], ["wall", "wake"])
     fronts = []
     for s in strings:
@@ -268,6 +278,10 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
         if not inserted_any:
             break
         result.rows = row + 1
+        if max_triangles is not None and 2 * tri.n_vertices > max_triangles:
+            raise MeshLimitExceeded(f"the mesh would exceed the limit of {max_triangles} "
+                                    f"triangles (about {2 * tri.n_vertices} after {row + 1} "
+                                    "rows of wedges)")
     if wedge_slots:
         result.slots = np.concatenate(wedge_slots)
         result.corners = np.concatenate(wedge_corners)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -60,7 +61,7 @@ class LayerLaw:
             return 0
         return max(1, int(round(math.log(self.max_aspect_ratio) / math.log(self.growth))))
 
-    @property
+    @functools.cached_property
     def supercircle_exponent(self) -> float:
         """The exponent ``c`` fitted so the layer interfaces of the geometric law get
         ``sigma = Sigma / q**(n-1)``: the mean of the per-interface solutions."""
