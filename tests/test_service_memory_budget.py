@@ -51,10 +51,12 @@ def test_a_job_over_its_memory_budget_fails_with_the_reason(tmp_path):
 
     job_dir = tmp_path / "job"
     job_dir.mkdir()
-    # about 3e6 triangles: far more than 700 MiB of address space holds
-    (job_dir / "geometry.json").write_text(json.dumps(_disc(1.0, 2500)))
-    process = JobProcess(multiprocessing.get_context("fork"), job_dir, engine="frod",
-                         max_triangles=None, test_hook=None, timeout_s=120, memory_mb=700)
+    # about 1.2e7 triangles: far more than 1500 MiB of address space holds. A fresh process
+    # (spawn), as the service's job processes are: a fork of this test process would inherit
+    # its address space, already large after the other tests.
+    (job_dir / "geometry.json").write_text(json.dumps(_disc(1.0, 5000)))
+    process = JobProcess(multiprocessing.get_context("spawn"), job_dir, engine="frod",
+                         max_triangles=None, test_hook=None, timeout_s=120, memory_mb=1500)
     deadline = time.monotonic() + 120
     while not process.done and time.monotonic() < deadline:
         process.poll()
@@ -62,5 +64,5 @@ def test_a_job_over_its_memory_budget_fails_with_the_reason(tmp_path):
         time.sleep(0.05)
     outcome = process.outcome()
     process.close()
-    assert outcome.status == "failed"
-    assert "memory" in json.dumps(outcome.error).lower(), outcome
+    assert outcome.status == "failed", outcome
+    assert outcome.error["type"].endswith("memory-limit-exceeded"), outcome
