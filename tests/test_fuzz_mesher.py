@@ -377,13 +377,6 @@ def _features(document: dict) -> None:
         event("chained outer loop")
 
 
-# Bugs found by this module and pinned by a strict xfail regression test below. The fuzz tests
-# step around their triggers so that they keep looking for new bugs; delete an entry when its
-# regression test starts to pass (strict xfail makes that test fail as a reminder).
-def _known_bug(document: dict) -> str | None:
-    return None
-
-
 def check_valid_document(document: dict) -> Outcome:
     """Mesh a valid document under budget and assert the result conforms."""
     geometry = mc.load_geometry(document)  # a GeometryError here is a bug too
@@ -404,10 +397,6 @@ def check_valid_document(document: dict) -> Outcome:
 @given(valid_geometries())
 def test_valid_geometries_mesh_conformingly(document: dict) -> None:
     _features(document)
-    known = _known_bug(document)
-    if known is not None:
-        event(f"skipped, known bug: {known}")
-        return
     check_valid_document(document)
 
 
