@@ -111,17 +111,8 @@ def test_quality_beats_gmsh_and_triangle_at_default_tolerance(default_meshes, na
     assert report["area_ratio"]["share_over_2"] <= 0.02
 
 
-NARROW_OPEN = pytest.mark.xfail(strict=True, reason=(
-    "issue 3 open: the bounds assume a zero spacing gradient; where h varies steeply (the gaps "
-    "of the three-element aerofoil, trailing edges at a = 1) a few cells exceed gamma(a)"))
-
-
 @pytest.mark.parametrize("name, a", [
-    *[(name, a) for name in AEROFOILS for a in (0.5, 0.6, 0.7)],
-    ("naca0012-euler", 0.8), ("naca0012-euler", 0.9),
-    pytest.param("naca0012-euler", 1.0, marks=NARROW_OPEN),
-    *[pytest.param("three-element-euler", a, marks=NARROW_OPEN) for a in (0.8, 0.9, 1.0)],
-])
+    (name, a) for name in AEROFOILS for a in (0.5, 0.6, 0.7, 0.8, 0.9, 1.0)])
 def test_max_angle_bound_where_the_proofs_apply(geometries, name, a):
     mesh = mc.generate(_with(geometries[name], tolerance=a))
     certificate = mc.quality(mesh, a)["certificate"]

@@ -37,7 +37,11 @@ MAX_SEARCH = 4096
 #: make a sliver with that wall face.
 BOUNDARY_CLEARANCE = 0.5
 
-CONSTANTS = {"GOOD_RATIO": GOOD_RATIO, "GOOD_SIZE": GOOD_SIZE, "SPLIT_FACTOR": SPLIT_FACTOR,
+#: Closing rows put a node at the circumcentre of a cell above gamma(a) only when the
+#: circumradius is at least this share of the spacing radius a h.
+CLOSE_MIN_RADIUS = 0.5
+
+CONSTANTS = {"CLOSE_MIN_RADIUS": CLOSE_MIN_RADIUS, "GOOD_RATIO": GOOD_RATIO, "GOOD_SIZE": GOOD_SIZE, "SPLIT_FACTOR": SPLIT_FACTOR,
              "CLIP_MARGIN": CLIP_MARGIN, "MAX_SEARCH": MAX_SEARCH,
              "BOUNDARY_CLEARANCE": BOUNDARY_CLEARANCE}
 
@@ -48,6 +52,7 @@ cdef double C_CLIP = GOOD_RATIO * CLIP_MARGIN
 cdef double TWO_OVER_SQRT3 = 1.1547005383792515
 cdef int C_MAX_SEARCH = MAX_SEARCH
 cdef double C_CLEARANCE2 = BOUNDARY_CLEARANCE * BOUNDARY_CLEARANCE
+cdef double C_CLOSE_MIN = CLOSE_MIN_RADIUS
 
 
 cdef inline int nxt(int i) noexcept nogil:
@@ -309,11 +314,19 @@ cdef class FrontalRows:
                 self.front_edge(t, i)
 
     cdef void close_obtuse(self, int t) noexcept nogil:
-        """Closing rows: a triangle whose largest angle exceeds gamma(a) gets the nodes of the
-        bound's construction, on the medians of the two faces adjacent to that angle, whether
-        or not a good triangle lies across them (fronts that met can leave such cells)."""
+        """Closing rows: a triangle whose largest angle exceeds gamma(a) gets a node at its
+        circumcentre, whether or not a good triangle lies across its faces (fronts that met
+        can leave such cells).
+
+        Such a cell survives the rows because its nodes sit slightly closer than ``a h``
+        (``h`` varies between the rows that placed them), so no node passes the spacing test
+        inside its empty circumcircle. Its circumcentre is at distance ``R`` from its corners
+        and no nearer to any other node, so it is tested with the radius ``min(a h, R)``;
+        cells with ``R`` below ``CLOSE_MIN_RADIUS * a h`` are left alone, which keeps every
+        closing node at least that far from all others, so closing rows end.
+        """
         cdef int k, a, b, c
-        cdef double ux, uy, vx, vy, cosang
+        cdef double ux, uy, vx, vy, cosang, cx, cy, R, r
         for k in range(3):
             a = self.tri.tv[3 * t + k]
             b = self.tri.tv[3 * t + nxt(k)]
@@ -324,11 +337,18 @@ cdef class FrontalRows:
             vy = self.tri.xy[2 * c + 1] - self.tri.xy[2 * a + 1]
             cosang = (ux * vx + uy * vy) / sqrt((ux * ux + uy * uy) * (vx * vx + vy * vy))
             if cosang < self.cos_gamma:
-                # faces a-b (opposite c) and c-a (opposite b)
-                if self.tri.tc[3 * t + prv(k)] == 0:
-                    self.front_edge(t, prv(k))
-                if self.tri.tc[3 * t + nxt(k)] == 0:
-                    self.front_edge(t, nxt(k))
+                if self.estamp[3 * t] == self.stamp:
+                    return
+                self.estamp[3 * t] = self.stamp
+                self.tri.circumcentre(t, &cx, &cy)
+                R = sqrt((self.tri.xy[2 * a] - cx) ** 2 + (self.tri.xy[2 * a + 1] - cy) ** 2)
+                if not (isfinite(cx) and isfinite(cy) and isfinite(R)):
+                    self.failed += 1
+                    return
+                r = self.a * self.spacing.at(cx, cy)
+                if not (isfinite(r) and r > 0.0) or R < C_CLOSE_MIN * r:
+                    return
+                self.add_candidate_radius(cx, cy, min(r, R * (1.0 - 1e-9)), t, b, c)
                 return
 
     cdef void front_edge(self, int t, int i) noexcept nogil:
@@ -591,7 +611,6 @@ cdef class FrontalRows:
 
     cdef void add_candidate(self, double px, double py, int hint, int A, int B) noexcept nogil:
         cdef double r
-        cdef int where, q
         if not (isfinite(px) and isfinite(py)):
             # round-off on a degenerate sliver of the initial triangulation
             self.failed += 1
@@ -600,10 +619,21 @@ cdef class FrontalRows:
         if not (isfinite(r) and r > 0.0):
             self.failed += 1
             return
+        self.add_candidate_radius(px, py, r, hint, A, B)
+
+    cdef void add_candidate_radius(self, double px, double py, double r, int hint, int A,
+                                   int B) noexcept nogil:
+        """Spacing-test P with radius r, then keep it, merge it into a row node, or drop it."""
+        cdef int where, q
         if not self.spacing_ok(px, py, r, hint, A, B, &where):
             self.discarded += 1
             return
         q = self.find_conflict(px, py, r)
+        if q >= 0 and self.closing:
+            # two obtuse neighbours: their circumcentres' midpoint would fit neither cell;
+            # the next closing row looks at this cell again
+            self.discarded += 1
+            return
         if q >= 0:
             # Two new nodes of the same row too close: merge them at their midpoint; the merged
             # node is re-checked against the old nodes before insertion.
@@ -723,7 +753,9 @@ cdef class FrontalRows:
                             if self.reserve_vh(v + 1) != 0:
                                 status = -1
                                 break
-                            self.vh[v] = self.nr_[k] / self.a
+                            # a closing node's test radius may be capped below a h
+                            self.vh[v] = (self.spacing.at(self.nx_[k], self.ny_[k])
+                                          if self.closing else self.nr_[k] / self.a)
                             self.inserted[self.n_inserted] = v
                             self.n_inserted += 1
                         elif v == INSERT_NO_MEMORY:
