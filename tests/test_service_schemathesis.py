@@ -15,7 +15,8 @@ methods - sends them to the app in process over ASGI and checks each response:
 A second test sends the job operations about a real, finished job (generated ids never name
 one). The app runs with a temporary data folder and a single job slot; jobs that a generated valid
 geometry starts run in spawned processes, and ``max_wait_s=0`` keeps ``Prefer: wait=N`` from
-holding responses. Mismatches found and not fixed yet are listed in :data:`KNOWN_MISMATCHES`.
+holding responses. Mismatches found and not fixed yet would be listed in
+:data:`KNOWN_MISMATCHES` (none are).
 """
 
 from __future__ import annotations
@@ -54,18 +55,10 @@ CONFORMANCE_CHECKS = [
 
 # Mismatches schemathesis has found and the service does not fix yet: "METHOD path" -> (code of
 # the schemathesis failure, why). Only that failure is tolerated (as xfail); any other one fails.
-KNOWN_MISMATCHES: dict[str, tuple[str, str]] = {
-    "GET /v1/mesh-jobs/{job_id}/mesh": (
-        "ST105",
-        "GET /v1/mesh-jobs/{job_id}/mesh: the 200 response documents only application/json and "
-        "application/octet-stream, but the text formats (e.g. format=msh41) are served as "
-        "text/plain; charset=utf-8 (media types of mesher_core.FORMATS are not in the document)"),
-    "GET /v1/mesh-jobs/{job_id}/events": (
-        "ST108",
-        "GET /v1/mesh-jobs/{job_id}/events: the 200 text/event-stream content has schema "
-        "{type: string}, which schemathesis applies to each event; the events are "
-        "{event, id, data} records whose data is a job document, so they do not match"),
-}
+# None are known: the download documents every media type it serves (one per format group, with
+# an example per format), and the event stream documents each event (status, progress, deleted)
+# with its JSON data (contentMediaType/contentSchema).
+KNOWN_MISMATCHES: dict[str, tuple[str, str]] = {}
 
 
 def _call_and_validate(case, app) -> object:
@@ -149,3 +142,29 @@ def test_responses_about_a_real_job_conform_to_the_openapi_document(case, servic
     response = _call_and_validate(case, service_app)
     # The id is real, so "no such job" would mean the store lost it across the restart.
     assert response.status_code != 404, (case.method, case.path, response.text)
+
+
+# Generated cases pick a few formats only: every format is checked here, each served under a
+# media type the document lists for it, with a body that matches the documented schema.
+@pytest.mark.parametrize("fmt", ["msh41", "msh22", "vtu", "vtk", "json", "openfoam", "su2"])
+def test_every_download_format_conforms_to_the_openapi_document(fmt, service_app,
+                                                                finished_job_id):
+    import mesher_core
+
+    operation = schema["/v1/mesh-jobs/{job_id}/mesh"]["GET"]
+    case = operation.Case(path_parameters={"job_id": finished_job_id}, query={"format": fmt})
+    response = case.call_and_validate(checks=CONFORMANCE_CHECKS, app=service_app)
+    assert response.status_code == 200
+    served = response.headers["content-type"][0].split(";")[0]
+    assert served == mesher_core.FORMATS[fmt].media_type.split(";")[0]
+    documented = operation.definition.raw["responses"]["200"]["content"][served]
+    assert fmt in documented["examples"], f"{fmt} has no example under {served}"
+
+
+def test_the_event_stream_of_a_real_job_conforms_to_the_openapi_document(service_app,
+                                                                         finished_job_id):
+    operation = schema["/v1/mesh-jobs/{job_id}/events"]["GET"]
+    case = operation.Case(path_parameters={"job_id": finished_job_id})
+    response = case.call_and_validate(checks=CONFORMANCE_CHECKS, app=service_app)
+    assert response.status_code == 200
+    assert b"event: status" in response.content

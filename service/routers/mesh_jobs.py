@@ -279,10 +279,73 @@ def _corrupted(job: JobRecord) -> Problem:
                    title="Result corrupted")
 
 
-@router.get("/{job_id}/mesh", summary="Download the mesh",
-            responses={200: {"description": "The mesh file (`Content-Disposition: attachment`)."
-                             " Media types per format come from the mesher's writers.",
-                             "content": {"application/octet-stream": {}}},
+def _example_mesh() -> mesher_core.Mesh:
+    """Two triangles filling a unit square: the mesh the download examples are written from."""
+    import numpy as np
+
+    return mesher_core.Mesh(
+        points=np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]),
+        triangles=np.array([[0, 1, 2], [0, 2, 3]]),
+        boundary_edges={"outer": np.array([[0, 1], [1, 2], [2, 3], [3, 0]])},
+        curve_kinds={"outer": "boundary"}, cell_data={}, info={})
+
+
+def _mesh_download_response() -> dict[str, Any]:
+    """The 200 response of the download: every media type served, with the formats served
+    as each and an example of each format (written by the mesher's own writers from a
+    two-triangle mesh, so the examples cannot drift from what is served)."""
+    from mesher_core.io import mesh_to_bytes
+
+    mesh = _example_mesh()
+    content: dict[str, dict[str, Any]] = {}
+    for name in FORMAT_NAMES:
+        info = mesher_core.FORMATS[name]
+        media = info.media_type.split(";")[0].strip()
+        entry = content.setdefault(media, {"formats": [], "examples": {}})
+        entry["formats"].append(name)
+        query = f"`format={name}` ({info.description}, `{info.extension}`)"
+        if info.binary:
+            entry["examples"][name] = {"summary": info.description, "description":
+                                       f"{query}: binary; no inline example."}
+            continue
+        data = mesh_to_bytes(mesh, name).decode("utf-8")
+        value: Any = json.loads(data) if media == "application/json" else data
+        entry["examples"][name] = {"summary": f"{info.description}: a two-triangle square",
+                                   "description": query, "value": value}
+    described = {}
+    for media, entry in content.items():
+        formats = entry["formats"]
+        if media == "application/json":
+            schema: dict[str, Any] = {
+                "type": "object", "description": "A `frod.mesh/1` document.",
+                "required": ["format", "points", "triangles"],
+                "properties": {"format": {"const": "frod.mesh/1"},
+                               "points": {"type": "array", "items": {
+                                   "type": "array", "items": {"type": "number"}}},
+                               "triangles": {"type": "array", "items": {
+                                   "type": "array", "items": {"type": "integer"}}}}}
+        elif mesher_core.FORMATS[formats[0]].binary:
+            schema = {"type": "string", "format": "binary"}
+        else:
+            schema = {"type": "string"}
+        schema["description"] = (schema.get("description", "") + " Served for "
+                                 + ", ".join(f"`format={f}`" for f in formats) + ".").strip()
+        described[media] = {"schema": schema, "examples": entry["examples"]}
+    table = "; ".join(f"`{name}`: `{mesher_core.FORMATS[name].media_type}`"
+                      for name in FORMAT_NAMES)
+    return {"description": "The mesh file, as an attachment named `{job id}{extension}`. The "
+                           f"media type depends on the format: {table}.",
+            "headers": {
+                "Content-Disposition": {"description": "`attachment; filename=\"{job id}"
+                                                       "{extension}\"`",
+                                        "schema": {"type": "string"}},
+                "ETag": {"description": "Names the stored mesh and the format.",
+                         "schema": {"type": "string"}}},
+            "content": described}
+
+
+@router.get("/{job_id}/mesh", summary="Download the mesh", response_class=Response,
+            responses={200: _mesh_download_response(),
                        **_problem_responses(401, 404, 406, 409, 422)})
 async def download_mesh(
     job_id: JobIdDep,
@@ -402,12 +465,60 @@ def _sse(event: str, data: Any, event_id: int | None = None) -> str:
     return "\n".join(lines) + "\n\n"
 
 
+def _event_schema(event: str, data_schema: dict[str, Any], data_description: str,
+                  *, numbered: bool = True) -> dict[str, Any]:
+    """One kind of Server-Sent Event, as the fields an event stream parser yields."""
+    properties: dict[str, Any] = {
+        "event": {"const": event},
+        "data": {"type": "string", "contentMediaType": "application/json",
+                 "contentSchema": data_schema, "description": data_description},
+        "id": {"type": "string", "pattern": "^[0-9]+$",
+               "description": "The job's version: send it back as `Last-Event-ID` to resume."},
+        "retry": {"type": "integer", "minimum": 0}}
+    return {"title": f"{event} event", "type": "object",
+            "required": ["event", "data", *(["id"] if numbered else [])],
+            "properties": properties}
+
+
+_EVENT_EXAMPLE_JOB = {**MeshJob.model_config["json_schema_extra"]["examples"][0]}  # type: ignore[index]
+_EVENTS_RESPONSE: dict[str, Any] = {
+    "description": (
+        "A stream of Server-Sent Events (each event below is one `event:`/`id:`/`data:` "
+        "record, its `data` one line of JSON). The stream opens with `retry: 1000`, then sends "
+        "a `status` event with the whole job at each change of status and `progress` events "
+        "in between (`: keep-alive` comments while nothing happens). It ends after the "
+        "`status` event of the job's end, or with a `deleted` event if the job is deleted "
+        "meanwhile. For example:\n\n"
+        "```\nretry: 1000\n\nevent: status\nid: 2\ndata: {\"id\":\"Vx3j...\",\"status\":"
+        "\"running\",...}\n\nevent: progress\nid: 3\ndata: {\"stage\":\"rows\",\"rows\":"
+        "12,\"nodes\":2210,\"triangles\":0}\n\nevent: status\nid: 5\ndata: {\"id\":"
+        "\"Vx3j...\",\"status\":\"succeeded\",...}\n\n```"),
+    "content": {"text/event-stream": {
+        "schema": {"description": "One event of the stream.", "oneOf": [
+            _event_schema("status", {"$ref": "#/components/schemas/MeshJob"},
+                          "The job (as `GET /v1/mesh-jobs/{job_id}` returns it)."),
+            _event_schema("progress", {"$ref": "#/components/schemas/JobProgress"},
+                          "The job's progress."),
+            # A parser carries the last id over to an event without one: id may appear.
+            _event_schema("deleted", {"type": "object", "required": ["id"],
+                                      "properties": {"id": {"type": "string"}}},
+                          "The id of the job, deleted while followed.", numbered=False)]},
+        "examples": {
+            "status": {"summary": "A status event (the job ended)", "value": {
+                "event": "status", "id": "5",
+                "data": json.dumps(_EVENT_EXAMPLE_JOB, separators=(",", ":"))}},
+            "progress": {"summary": "A progress event", "value": {
+                "event": "progress", "id": "3", "data": json.dumps(
+                    {"stage": "rows", "rows": 12, "nodes": 2210, "triangles": 0},
+                    separators=(",", ":"))}},
+            "deleted": {"summary": "The job was deleted while followed", "value": {
+                "event": "deleted", "data": '{"id":"Vx3jP0a6XkQWw8c0sQ2ZJg"}'}}}}},
+}
+
+
 @router.get("/{job_id}/events", summary="Follow a job (Server-Sent Events)",
-            responses={200: {"description": "`text/event-stream`: a `status` event with the "
-                             "job at each change of status, `progress` events in between. The "
-                             "stream ends after the job ends (or with a `deleted` event if "
-                             "the job is deleted meanwhile).",
-                             "content": {"text/event-stream": {"schema": {"type": "string"}}}},
+            response_class=Response,
+            responses={200: _EVENTS_RESPONSE,
                        204: {"description": "The job ended before the event in Last-Event-ID "
                              "(tells an EventSource to stop reconnecting)."},
                        **_problem_responses(401, 404, 422)})
