@@ -636,12 +636,12 @@ def test_a_billion_triangle_geometry_fails_fast_with_mesh_limit_exceeded() -> No
     assert outcome.seconds < FAIL_FAST_S, f"failed only after {outcome.seconds:.1f} s"
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "superlinear initial/background triangulation of long runs of exactly collinear boundary "
-    "nodes: a square of 32 000 nodes takes ~7x as long as a circle of 32 000 (64 000: 9-30 s vs "
-    "0.7-1 s), so such a geometry cannot even fail fast on its budget"))
 def test_collinear_boundary_runs_triangulate_as_fast_as_a_circle() -> None:
-    per_side = 8_000
+    """Found by this module: long runs of exactly collinear boundary nodes triangulated in
+    quadratic time (Hilbert-ordered insertion; a square of 64 000 nodes took 4-30 s against
+    0.2-1 s for a circle of as many), so such a geometry could not even fail fast on its
+    budget. The kernel now inserts in randomised Hilbert-sorted rounds."""
+    per_side = 16_000
     spacing = 1e-3
     square = {"format": "frod.geometry/1", "curves": [
         {"name": "box", "kind": "wall", "points": _box(per_side * spacing / 2, per_side)}]}

@@ -10,6 +10,7 @@ common denominator factored out; numpy object arrays only batch the Python-integ
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Sequence
 from fractions import Fraction
 
@@ -19,7 +20,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from mesher_core import TriangulationError
-from mesher_core.kernel._cdt_cy import Triangulation, hilbert_order
+from mesher_core.kernel._cdt_cy import Triangulation, brio_order, hilbert_order
 
 INSERTED_DUPLICATE = -1
 OUTSIDE = -2
@@ -248,6 +249,28 @@ def collinear_runs(draw: st.DrawFn) -> np.ndarray:
     return as_points(rng.permutation(np.concatenate(runs)))
 
 
+def square_boundary(per_side: int, half: float = 1.0) -> np.ndarray:
+    """``4 * per_side`` nodes evenly spaced along the sides of a square, in order round it."""
+    t = np.linspace(-half, half, per_side + 1)[:-1]
+    return np.concatenate([np.column_stack((t, np.full(per_side, -half))),
+                           np.column_stack((np.full(per_side, half), t)),
+                           np.column_stack((-t, np.full(per_side, half))),
+                           np.column_stack((np.full(per_side, -half), -t))])
+
+
+@st.composite
+def square_boundaries(draw: st.DrawFn) -> np.ndarray:
+    """Long exactly collinear runs: the integer nodes round a square (many co-circular
+    quadruples too), in order round it or shuffled, maybe with a few interior strays."""
+    per_side = draw(st.integers(2, 300))
+    pts = as_points(square_boundary(per_side, per_side / 2) + per_side / 2)
+    rng = np.random.default_rng(draw(seeds))
+    if draw(st.booleans()):
+        pts = rng.permutation(pts)
+    strays = rng.integers(1, per_side, (draw(st.integers(0, 3)), 2))
+    return np.concatenate([pts, as_points(strays)])
+
+
 @st.composite
 def with_duplicates(draw: st.DrawFn) -> np.ndarray:
     base = draw(st.one_of(uniform_points(), grid_points()))
@@ -302,6 +325,7 @@ POINT_SETS = {
     "clustered": clustered_points(),
     "grid": grid_points(),
     "collinear-runs": collinear_runs(),
+    "square-boundary": square_boundaries(),
     "duplicates": with_duplicates(),
     "circle": circle_points(),
     "rescaled": rescaled(),
@@ -383,6 +407,37 @@ def test_hilbert_order_is_a_permutation(points: np.ndarray) -> None:
     order = hilbert_order(points)
     assert order.dtype == np.int64
     np.testing.assert_array_equal(np.sort(order), np.arange(len(points)))
+
+
+@settings(max_examples=50, deadline=None)
+@given(points=st.one_of(any_point_set, square_boundaries()))
+def test_brio_order_is_a_deterministic_permutation(points: np.ndarray) -> None:
+    order = brio_order(points)
+    assert order.dtype == np.int64
+    np.testing.assert_array_equal(np.sort(order), np.arange(len(points)))
+    np.testing.assert_array_equal(brio_order(points), order)
+
+
+def _best_insertion_seconds(points: np.ndarray, runs: int = 3) -> float:
+    best = math.inf
+    for _ in range(runs):
+        started = time.perf_counter()
+        Triangulation().insert_points(points)
+        best = min(best, time.perf_counter() - started)
+    return best
+
+
+def test_long_collinear_runs_insert_as_fast_as_a_circle() -> None:
+    """Plain Hilbert order was quadratic on a square's sides: cavities of a side's nodes held
+    the long thin triangles fanning to the next side (64 000 nodes: 3.9 s against 0.11 s for a
+    circle of as many). The randomised rounds of ``brio_order`` make it linear."""
+    n = 64_000
+    angles = 2 * np.pi * np.arange(n) / n
+    circle = np.column_stack((10 * np.cos(angles), 10 * np.sin(angles)))
+    square = square_boundary(n // 4, 8.0)
+    circle_s = _best_insertion_seconds(circle)
+    square_s = _best_insertion_seconds(square)
+    assert square_s < 3 * circle_s + 0.05, (square_s, circle_s)
 
 
 # ============================================================================ polygons with holes

@@ -66,3 +66,8 @@ class Triangulation:
 
 def hilbert_order(points: ArrayLike, bits: int = 16) -> NDArray[np.int64]:
     """Permutation sorting (N, 2) points along a Hilbert curve over their bounding box."""
+def hilbert_keys(points: ArrayLike, bits: int = 16) -> NDArray[np.uint64]:
+    """Each point's index along a Hilbert curve of 2**bits cells a side over the bounding box."""
+def brio_order(points: ArrayLike, bits: int = 16) -> NDArray[np.int64]:
+    """Biased randomised insertion order: fixed-seed random rounds growing eightfold, each
+    sorted along a Hilbert curve (what ``insert_points(spatial_sort=True)`` uses)."""

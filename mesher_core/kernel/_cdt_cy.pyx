@@ -810,7 +810,9 @@ cdef class Triangulation:
         points : (N, 2) array_like of float
             Coordinates; must be finite.
         spatial_sort : bool
-            Insert along a Hilbert curve (fast walks); the returned ids refer to input order.
+            Insert in a biased randomised order (:func:`brio_order`: random rounds, each along
+            a Hilbert curve), which keeps both the walks and the cavities short whatever the
+            input, long exactly collinear runs included; the returned ids refer to input order.
         """
         arr = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
         cdef const double[:, ::1] pts = arr
@@ -823,7 +825,7 @@ cdef class Triangulation:
             return ids
         if not np.all(np.isfinite(arr)):
             raise TriangulationError("points must be finite")
-        order = hilbert_order(arr) if spatial_sort else np.arange(n, dtype=np.int64)
+        order = brio_order(arr) if spatial_sort else np.arange(n, dtype=np.int64)
         base = self.nv
         if self.reserve_vertices(base + n) != 0:
             raise MemoryError("triangulation kernel ran out of memory")
@@ -1275,10 +1277,51 @@ def _insert_reason(int code):
 
 def hilbert_order(points, int bits=16):
     """Permutation sorting points along a Hilbert curve over their bounding box."""
+    return np.argsort(hilbert_keys(points, bits), kind="stable").astype(np.int64)
+
+
+# Biased randomised insertion order (Amenta, Choi and Rote 2003): the first round holds this
+# many points, each later round (BRIO_GROWTH - 1) times as many as all earlier ones together
+# (8, as CGAL's multiscale spatial sort: on uniform points as fast as one Hilbert sweep).
+BRIO_FIRST_ROUND = 64
+BRIO_GROWTH = 8
+BRIO_SEED = 0x46726F44
+
+
+def brio_order(points, int bits=16):
+    """Insertion order: a fixed-seed random permutation cut into rounds of growing size (64,
+    512, 4096, ...), each round sorted along a Hilbert curve over the bounding box of all the
+    points.
+
+    Plain Hilbert order degenerates on long exactly collinear runs (a square's sides): points
+    of one side are inserted while far points of the next side sit in the circumcircles of the
+    long thin triangles they form, so cavities grow with the run's length (quadratic time). In
+    random rounds the expected number of structural changes is linear for any input, and the
+    Hilbert sort within each round keeps the walks short. The seed is fixed: the same input
+    always gives the same triangulation.
+    """
+    keys = hilbert_keys(points, bits)
+    cdef Py_ssize_t n = keys.shape[0]
+    if n <= BRIO_FIRST_ROUND:
+        return np.argsort(keys, kind="stable").astype(np.int64)
+    perm = np.random.default_rng(BRIO_SEED).permutation(n).astype(np.int64)
+    parts = []
+    cdef Py_ssize_t lo = 0, hi = BRIO_FIRST_ROUND
+    while lo < n:
+        chunk = perm[lo:hi]
+        parts.append(chunk[np.argsort(keys[chunk], kind="stable")])
+        lo = hi
+        hi = min(n, BRIO_GROWTH * hi)
+    return np.concatenate(parts)
+
+
+def hilbert_keys(points, int bits=16):
+    """Index of each point's cell along a Hilbert curve of 2**bits cells a side over the
+    points' bounding box."""
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     cdef Py_ssize_t n = pts.shape[0], i
     if n == 0:
-        return np.empty(0, dtype=np.int64)
+        return np.empty(0, dtype=np.uint64)
     lo = pts.min(axis=0)
     span = float(max((pts.max(axis=0) - lo).max(), 1e-300))
     side = (1 << bits) - 1
@@ -1307,4 +1350,4 @@ def hilbert_order(points, int bits=16):
                     y = t
                 s >>= 1
             kv[i] = d
-    return np.argsort(keys, kind="stable").astype(np.int64)
+    return keys
