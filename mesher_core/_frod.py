@@ -13,6 +13,7 @@ from ._initial import initial_triangulation
 from ._mesh import Mesh
 from .background import build_background
 from .frontal import FrontalRows
+from .frontal import MAX_CLOSING_ROWS
 from .wedges import build_wedges
 
 __all__ = ["frod_mesh", "MAX_ROWS"]
@@ -40,6 +41,18 @@ def smooth_isotropic_nodes(tri, first_free: int, sweeps: int) -> int:
                 points[v] = (x, y)
                 moved += 1
     return moved
+
+
+def _drop_unused_points(points: np.ndarray, triangles: np.ndarray, n_boundary: int):
+    """Renumber without the vertex slots no triangle uses (removed wedge nodes); the boundary
+    nodes, which come first, keep their ids."""
+    used = np.zeros(len(points), dtype=bool)
+    used[:n_boundary] = True
+    used[triangles.ravel()] = True
+    if used.all():
+        return points, triangles
+    new_id = np.cumsum(used) - 1
+    return points[used], new_id[triangles]
 
 
 def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
@@ -78,8 +91,9 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
         # a domain bounded by far fields only: its far field has to start the fronts
         frontal = [True] * len(frontal)
     rows = FrontalRows(tri, background.spacing, geometry.tolerance, frontal)
-    closing = False
-    while rows.rows < MAX_ROWS:
+
+    def row(closing: bool) -> int:
+        """One row, between a cancel check and the budget check and progress report."""
         if should_cancel is not None and should_cancel():
             raise MeshingCancelled(f"cancelled after {rows.rows} frontal rows")
         inserted = rows.row(closing)
@@ -90,14 +104,24 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
         if progress is not None:
             progress(Progress("isotropic", rows=rows.rows, nodes=tri.n_vertices,
                               triangles=2 * tri.n_vertices))
-        if inserted == 0:
-            if closing:
-                break
-            # The fronts have met: closing rows refine what they left above the max-angle bound.
-            closing = True
+        return inserted
+
+    def close() -> None:
+        """Closing rows: refine the cells the fronts left above the closing angle."""
+        for _ in range(MAX_CLOSING_ROWS):
+            if row(True) == 0:
+                return
+
+    while rows.rows < MAX_ROWS and row(False) > 0:
+        pass
+    close()
     if wedges is not None:
         # The fronts started from the layer's protected edge; now the seam may flip to Delaunay.
         tri.reopen(wedges.outermost)
+        # Cells squeezed against a layer's edge (layers of close bodies, steps where a layer
+        # thins) have their circumcentre inside the layer: now it may take a closing node,
+        # which gives up the reopened wedges around it.
+        close()
     smoothed = smooth_isotropic_nodes(tri, n_before_rows, smoothing_sweeps)
     slots = tri.triangle_ids()
     triangles = tri.slot_vertices(slots)
@@ -110,12 +134,13 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
         same = k >= 0
         same[same] = np.all(wedges.corners[k[same]] == triangles[same], axis=1)
         layer[same] = wedges.layers[k[same]]
+    points, triangles = _drop_unused_points(tri.points(), triangles, graph.points.shape[0])
     protected = (tri.flags(slots) & 2).astype(np.int8)
     if max_triangles is not None and len(triangles) > max_triangles:
         raise MeshLimitExceeded(f"the mesh has {len(triangles)} triangles, more than the "
                                 f"limit of {max_triangles}")
     return Mesh(
-        points=tri.points(),
+        points=points,
         triangles=triangles,
         boundary_edges=boundary_edges(geometry),
         curve_kinds={c.name: c.kind for c in geometry.curves},

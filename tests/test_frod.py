@@ -10,6 +10,7 @@ import pytest
 import mesher_core as mc
 from mesher_core._quality import frod_bounds
 from mesher_core.background import build_background
+from mesher_core.frontal import CLOSE_ANGLE
 
 EULER = ["naca0012-euler", "three-element-euler", "square-hole"]
 AEROFOILS = ["naca0012-euler", "three-element-euler"]
@@ -78,6 +79,8 @@ def assert_conforming(mesh: mc.Mesh, geometry) -> None:
             t = np.clip(((chunk[:, None, :] - a) * ab).sum(-1) / (ab * ab).sum(-1), 0, 1)
             d = np.linalg.norm(chunk[:, None, :] - (a + t[..., None] * ab), axis=-1)
             assert d.min() > 0
+    # every node is a corner of some triangle (nodes the wedge builder took out are gone)
+    assert np.bincount(tri.ravel(), minlength=mesh.n_points).min() > 0
     # all counter-clockwise, inside the fluid, areas add up
     areas = mesh.areas()
     assert areas.min() > 0
@@ -134,6 +137,16 @@ def _illicit_centroids(background, geometry, first: str, second: str) -> np.ndar
         a, b = triangles[:, u], triangles[:, v]
         joins |= (on_first[a] & on_second[b]) | (on_second[a] & on_first[b])
     return background.triangulation.points()[triangles[joins]].mean(axis=1)
+
+
+@pytest.mark.parametrize("name", EULER)
+def test_closing_rows_leave_no_cell_above_the_closing_angle_away_from_boundaries(
+        default_meshes, name):
+    # Closing rows refine cells above min(gamma(a), CLOSE_ANGLE) by their circumcentre; only
+    # cells touching a boundary node (circumcentre outside the fluid or too near a wall) stay.
+    mesh = default_meshes[name]
+    certificate = mc.quality(mesh, 0.6)["certificate"]
+    assert certificate["measured"]["max_angle"] <= CLOSE_ANGLE + 0.5
 
 
 def test_disconnect_repair_keeps_fine_spacing_out_of_the_gap(geometries):

@@ -113,9 +113,6 @@ def test_layer_cells_keep_near_right_angles(meshes):
     assert np.mean(max_angle[layer] <= 100) >= 0.95
 
 
-@pytest.mark.xfail(strict=False, reason="issue 4 open: 7 isotropic cells exceed 130 degrees, two "
-                   "of them 151 degrees, where the wall's and the wake's layers meet at the "
-                   "trailing edge")
 def test_naca_wake_max_angle(meshes):
     max_angle = mc.cell_quality(meshes["naca0012-wake-ns"])["max_angle"]
     assert max_angle.max() <= 130 and (max_angle > 150).sum() == 0
@@ -144,13 +141,16 @@ def test_three_element_layers_on_every_element_and_never_shared(meshes, geometri
     assert np.mean((owner[:, 0] == owner[:, 1]) & (owner[:, 1] == owner[:, 2])) > 0.995
 
 
-@pytest.mark.xfail(strict=False, reason="issue 4 open: the page's law with this geometry's "
-                   "longest wall face (H = 0.0179) gives K = 15, not the paper's 8 (H ~ 0.037); "
-                   "and one isotropic cell near the slat reaches 148 degrees")
-def test_three_element_layer_count_and_max_angle(meshes):
-    mesh = meshes["three-element-ns"]
-    assert abs(mesh.info["layers"]["K"] - 8) <= 1
-    assert mc.cell_quality(mesh)["max_angle"].max() <= 140
+def test_three_element_max_angle(meshes):
+    assert mc.cell_quality(meshes["three-element-ns"])["max_angle"].max() <= 140
+
+
+@pytest.mark.xfail(strict=True, reason="issue 4 open: the page's law with this geometry's "
+                   "longest wall face (H = 0.0179) gives K = 15, not the paper's 8 (which needs "
+                   "H ~ 0.037); taking H from the isotropic spacing at the layer's edge (0.028) "
+                   "would give 10 here and halve K on naca0012-wake-ns")
+def test_three_element_layer_count(meshes):
+    assert abs(meshes["three-element-ns"].info["layers"]["K"] - 8) <= 1
 
 
 def test_channel_layers_along_the_bottom_only(meshes, geometries):

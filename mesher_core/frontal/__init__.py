@@ -1,5 +1,5 @@
 """Isotropic frontal rows of the Frontal Delaunay Method (paper section 3.3)."""
 
-from ._rows_cy import CONSTANTS, FrontalRows
+from ._rows_cy import CLOSE_ANGLE, CONSTANTS, MAX_CLOSING_ROWS, FrontalRows
 
-__all__ = ["CONSTANTS", "FrontalRows"]
+__all__ = ["CLOSE_ANGLE", "CONSTANTS", "MAX_CLOSING_ROWS", "FrontalRows"]

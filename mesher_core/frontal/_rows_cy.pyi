@@ -9,6 +9,9 @@ SPLIT_FACTOR: float
 CLIP_MARGIN: float
 MAX_SEARCH: int
 BOUNDARY_CLEARANCE: float
+CLOSE_ANGLE: float
+CLOSE_MIN_RADIUS: float
+MAX_CLOSING_ROWS: int
 CONSTANTS: dict[str, float]
 
 class FrontalRows:

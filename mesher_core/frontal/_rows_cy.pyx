@@ -37,11 +37,22 @@ MAX_SEARCH = 4096
 #: make a sliver with that wall face.
 BOUNDARY_CLEARANCE = 0.5
 
-#: Closing rows put a node at the circumcentre of a cell above gamma(a) only when the
-#: circumradius is at least this share of the spacing radius a h.
-CLOSE_MIN_RADIUS = 0.5
+#: Closing rows put a node at the circumcentre of a cell above the closing angle only when
+#: the circumradius is at least this share of the spacing radius a h (cells squeezed between
+#: layers have circumradii of 0.4 a h; no finer refinement than that is wanted).
+CLOSE_MIN_RADIUS = 0.25
 
-CONSTANTS = {"CLOSE_MIN_RADIUS": CLOSE_MIN_RADIUS, "GOOD_RATIO": GOOD_RATIO, "GOOD_SIZE": GOOD_SIZE, "SPLIT_FACTOR": SPLIT_FACTOR,
+#: Closing rows refine every cell whose largest angle exceeds the smaller of gamma(a) and this
+#: (degrees): below a = 0.8 the bound is looser than what the rows make almost everywhere.
+CLOSE_ANGLE = 120.0
+
+#: Closing rows run until none inserts a node, at most this many at a time: circumcentres of
+#: obtuse cells can make new obtuse cells, with no proof that this ends.
+MAX_CLOSING_ROWS = 12
+
+CONSTANTS = {"CLOSE_ANGLE": CLOSE_ANGLE, "CLOSE_MIN_RADIUS": CLOSE_MIN_RADIUS,
+             "MAX_CLOSING_ROWS": MAX_CLOSING_ROWS,
+             "GOOD_RATIO": GOOD_RATIO, "GOOD_SIZE": GOOD_SIZE, "SPLIT_FACTOR": SPLIT_FACTOR,
              "CLIP_MARGIN": CLIP_MARGIN, "MAX_SEARCH": MAX_SEARCH,
              "BOUNDARY_CLEARANCE": BOUNDARY_CLEARANCE}
 
@@ -173,7 +184,8 @@ cdef class FrontalRows:
         self.closing = False
         # cos of the paper's max-angle bound gamma(a) = 2 atan(s - 1/(4s)), s = 1 + sqrt(1/a^2 - 1/4)
         s_ = 1.0 + sqrt(1.0 / (tolerance * tolerance) - 0.25)
-        self.cos_gamma = np.cos(2.0 * np.arctan(s_ - 1.0 / (4.0 * s_)))
+        self.cos_gamma = np.cos(min(2.0 * np.arctan(s_ - 1.0 / (4.0 * s_)),
+                                    np.radians(CLOSE_ANGLE)))
         if self.frontal_curve == NULL:
             raise MemoryError()
         self.frontal_curve[0] = 0

@@ -123,6 +123,23 @@ def _limit_slope(thickness: np.ndarray, points: np.ndarray, closed: bool) -> np.
     return t
 
 
+def _with_a_partner(go: np.ndarray, closed: bool) -> np.ndarray:
+    """Drop the nodes of ``go`` with neither neighbour in it: a lone node makes no quad, only
+    a spike whose sides are slivers against the wedges beside it."""
+    go = go.copy()
+    while True:
+        if closed:
+            partner = np.roll(go, 1) | np.roll(go, -1)
+        else:
+            partner = np.zeros_like(go)
+            partner[1:] |= go[:-1]
+            partner[:-1] |= go[1:]
+        lone = go & ~partner
+        if not lone.any():
+            return go
+        go &= ~lone
+
+
 def _free_distance(origins: np.ndarray, normals: np.ndarray, own: np.ndarray,
                    graph: BoundaryGraph, stretched_segment: np.ndarray, reach: float):
     """Distance along each normal ray to the first boundary face, and whether it is stretched.
@@ -245,6 +262,7 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
             if spacing is not None and go.any():
                 top_width = _widths(new_pos, s.closed)
                 go &= top_width <= SEAM_WIDTH * spacing(new_pos)
+            go = _with_a_partner(go, s.closed)
             new_ids = np.full(len(pos), -1)
             moving = np.flatnonzero(go)
             new_ids[moving] = np.maximum(tri.insert_each(new_pos[moving]), -1)
@@ -271,6 +289,17 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
                 columns[left[both][whole]] = np.arange(len(slots) // 2) + top_base[0]
                 top_pairs.append(found[whole])
                 top_base[0] += len(slots) // 2
+            else:
+                whole = np.zeros(0, dtype=bool)
+            # A node in no whole quad (its neighbours were refused, or another string's nodes
+            # broke the quad's diagonal) would stand alone beside the wedges: take it out.
+            in_quad = np.zeros(n, dtype=bool)
+            in_quad[left[both][whole]] = True
+            in_quad[right[both][whole]] = True
+            for i in np.flatnonzero(advanced & ~in_quad):
+                if tri.remove_point(int(new_ids[i])):
+                    advanced[i] = False
+                    result.nodes -= 1
             f["d"] = np.where(advanced, f["d"] + v, f["d"])
             f["pos"] = np.where(advanced[:, None], new_pos, pos)
             f["ids"] = np.where(advanced, new_ids, f["ids"])
