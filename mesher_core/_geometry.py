@@ -250,9 +250,22 @@ class Geometry:
                 for loop in self.loops() for index in loop.curves}
 
     def fluid_area(self) -> float:
-        """Area of the fluid: even-depth loops count positively, odd-depth ones negatively."""
-        return math.fsum(loop.area if loop.depth % 2 == 0 else -loop.area
-                         for loop in self.loops())
+        """Area of the fluid: even-depth loops count positively, odd-depth ones negatively.
+
+        Exact, then rounded once: the shoelace products of all loops are split into error-free
+        pairs of doubles (:func:`_shoelace_terms`) and summed exactly (:func:`_exact_sum`), so the result is
+        the double nearest the true area whatever the coordinates' spread.
+        """
+        points = self.boundary_graph().points
+        terms = []
+        for loop in self.loops():
+            # +|A| for the fluid's side of an even-depth loop, -|A| for an odd-depth one
+            outward = (loop.depth % 2 == 0) == (loop.signed_area > 0)
+            loop_terms = _shoelace_terms(points[loop.nodes])
+            terms.append(loop_terms if outward else -loop_terms)
+        if not terms:
+            return 0.0
+        return 0.5 * _exact_sum(np.concatenate(terms))
 
     def to_dict(self) -> dict[str, Any]:
         """The geometry as a ``frod.geometry/1`` document (plain JSON-serialisable values).
@@ -767,11 +780,72 @@ def _count_enclosing_loops(points: np.ndarray, loop_nodes: Sequence[np.ndarray],
                                            np.asarray(left_out, dtype=np.int64))
 
 
+# Veltkamp's splitter 2**27 + 1: a double splits into two halves of 26 significant bits each,
+# whose pairwise products are exact doubles (Dekker's two-product).
+_SPLITTER = 134217729.0
+
+
+def _split(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    c = _SPLITTER * a
+    high = c - (c - a)
+    return high, a - high
+
+
+def _two_product(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(p, e)`` with ``p = fl(a * b)`` and ``p + e == a * b`` exactly (Dekker).
+
+    Exact for the loader's coordinates (magnitudes in [1e-40, 1e100]: no product or split
+    overflows or leaves the normal range); numpy never fuses these multiplies and adds.
+    """
+    p = a * b
+    a_high, a_low = _split(a)
+    b_high, b_low = _split(b)
+    e = a_low * b_low - (((p - a_high * b_high) - a_low * b_high) - a_high * b_low)
+    return p, e
+
+
+def _shoelace_terms(polygon: np.ndarray) -> np.ndarray:
+    """Doubles whose exact sum is twice the signed area of ``polygon`` ((n, 2), closed
+    implicitly): each shoelace product ``x_i y_{i+1}`` and ``x_{i+1} y_i`` as an error-free
+    pair. O(n) and vectorised."""
+    x, y = polygon[:, 0], polygon[:, 1]
+    left, left_error = _two_product(x, _cyclic_next(y))
+    right, right_error = _two_product(_cyclic_next(x), y)
+    return np.concatenate((left, left_error, -right, -right_error))
+
+
+def _exact_sum(terms: np.ndarray) -> float:
+    """The double nearest the exact sum of ``terms`` (finite doubles), like ``math.fsum`` but
+    vectorised: ~10x faster on millions of terms.
+
+    Error-free extraction (Rump, Ogita and Oishi, "Accurate floating-point summation", 2008):
+    with ``sigma = 2**k`` and every ``|t| <= sigma / (2 N)``, ``q = (sigma + t) - sigma`` is
+    ``t`` rounded to a multiple of ``2**(k - 53)``, ``t - q`` is exact, and the ``N`` values
+    ``q`` add up exactly in any order (every partial sum is a multiple of ``2**(k - 53)``
+    below ``sigma``). Each round keeps the exact sum of the extracted parts and goes on with
+    the remainders, ~29 bits smaller for 4e6 terms; remainders are exact pieces of the terms,
+    so after finitely many rounds (a few for coordinates of one scale) none is left.
+    ``math.fsum`` of the rounds' sums is then correctly rounded.
+    """
+    parts: list[float] = []
+    rest = np.asarray(terms, dtype=np.float64).ravel()
+    while True:
+        rest = rest[rest != 0.0]
+        if len(rest) <= 256:
+            parts.extend(rest.tolist())
+            break
+        exponent = math.frexp(float(np.max(np.abs(rest))))[1]   # every |t| < 2**exponent
+        sigma = math.ldexp(1.0, exponent + (len(rest) - 1).bit_length() + 1)
+        extracted = (sigma + rest) - sigma
+        parts.append(float(np.sum(extracted)))
+        rest = rest - extracted
+    return math.fsum(parts)
+
+
 def _signed_area(polygon: np.ndarray) -> float:
-    # Shoelace relative to the first vertex, to limit cancellation far from the origin.
-    relative = polygon - polygon[0]
-    x, y = relative[:, 0], relative[:, 1]
-    return 0.5 * math.fsum(x * _cyclic_next(y) - _cyclic_next(x) * y)
+    """The polygon's signed area, exact then rounded once (the correctly rounded sum of the
+    exact terms of :func:`_shoelace_terms`; halving it is exact)."""
+    return 0.5 * _exact_sum(_shoelace_terms(np.asarray(polygon, dtype=np.float64)))
 
 
 def _check_topology(geometry: Geometry) -> None:

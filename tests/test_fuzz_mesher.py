@@ -713,11 +713,9 @@ def test_kept_fuzz_inputs(path: Path) -> None:
         check_valid_document(result.to_dict())
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "Geometry.fluid_area() (and Loop.signed_area) of the triangle (0, 1e17), (-8, 4), (-8, -8) "
-    "is 0.0, not 48: the shoelace products in _geometry._signed_area round away the area when "
-    "coordinates span ~1e16; an exact sum (two-product expansions or fractions) fixes it"))
 def test_fluid_area_of_a_loop_with_a_far_vertex() -> None:
+    """Found by the atheris loader target: the shoelace products rounded the area of this
+    triangle to 0.0; the area is now exact, then rounded once."""
     geometry = mc.load_geometry({"format": "frod.geometry/1", "curves": [
         {"name": "c", "kind": "farfield", "points": [[0.0, 1e17], [-8.0, 4.0], [-8.0, -8.0]]}]})
     assert geometry.fluid_area() == 48.0

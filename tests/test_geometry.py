@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import itertools
+from fractions import Fraction
 import json
 import math
 import time
@@ -22,7 +23,7 @@ from hypothesis import strategies as st
 
 from mesher_core import Geometry, GeometryError, Layers, load_geometry
 from mesher_core._crossings_cy import first_conflict
-from mesher_core._geometry import FORMAT
+from mesher_core._geometry import FORMAT, _exact_sum, _signed_area
 from mesher_core.kernel._predicates_cy import orient2d_py
 
 Document = dict[str, Any]
@@ -148,6 +149,65 @@ def test_square_hole_fluid_area(shared_dir: Path) -> None:
     hole_area = 0.5 * abs(np.sum(hole[:, 0] * np.roll(hole[:, 1], -1)
                                  - np.roll(hole[:, 0], -1) * hole[:, 1]))
     assert geometry.fluid_area() == pytest.approx(1.0 - hole_area, rel=1e-12)
+
+
+def _exact_twice_area(polygon: np.ndarray) -> Fraction:
+    ring = [(Fraction(float(x)), Fraction(float(y))) for x, y in polygon]
+    return sum((a[0] * b[1] - b[0] * a[1] for a, b in zip(ring, ring[1:] + ring[:1])),
+               Fraction(0))
+
+
+# Doubles of every scale the loader accepts (magnitudes 1e-40 to 1e100, or zero).
+wide_doubles = st.one_of(
+    st.just(0.0),
+    st.builds(lambda m, e: math.ldexp(m, e), st.floats(-1.0, 1.0, allow_nan=False),
+              st.integers(-130, 330)).filter(lambda v: v == 0.0 or 1e-40 <= abs(v) <= 1e100))
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.tuples(wide_doubles, wide_doubles), min_size=3, max_size=40))
+def test_signed_area_is_exact_then_rounded(corners: list[tuple[float, float]]) -> None:
+    polygon = np.array(corners, dtype=np.float64)
+    assert _signed_area(polygon) == float(_exact_twice_area(polygon) / 2)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(allow_nan=False, allow_infinity=False, max_value=1e300,
+                          min_value=-1e300), max_size=2000),
+       st.integers(0, 3))
+def test_exact_sum_is_correctly_rounded(values: list[float], copies: int) -> None:
+    # copies of the values, some negated: long sums with heavy cancellation
+    terms = np.array(values * (copies + 1) + [-v for v in values[: len(values) // 2]])
+    assert _exact_sum(terms) == math.fsum(terms.tolist())
+
+
+def test_fluid_area_is_exact_with_far_vertices_and_holes() -> None:
+    """Loops far from the origin (x ~ 1e16, where the doubles are 2 apart) with an island in
+    a hole: each loop counts with the sign of its depth, the total is rounded once."""
+    x0 = 1e16
+    outer = box(x0 - 64, -16.0, x0 + 64, 16.25)
+    hole = box(x0 - 32, -8.0, x0 + 32, 8.125)[::-1]          # clockwise on purpose
+    island = box(x0 - 2, -0.5, x0 + 2, 0.75)
+    geometry = load_geometry({"format": FORMAT, "curves": [
+        {"name": "far", "kind": "farfield", "points": outer},
+        {"name": "hole", "kind": "wall", "points": hole},
+        {"name": "island", "kind": "wall", "points": island}]})
+    assert [loop.depth for loop in geometry.loops()] == [0, 1, 2]
+    exact = sum(sign * abs(_exact_twice_area(np.array(loop))) / 2
+                for sign, loop in ((1, outer), (-1, hole), (1, island)))
+    assert exact == 128 * 32.25 - 64 * 16.125 + 4 * 1.25
+    assert geometry.fluid_area() == float(exact)
+
+
+def test_fluid_area_of_a_million_nodes_is_fast() -> None:
+    n = 1_000_000
+    angles = 2 * np.pi * np.arange(n) / n
+    polygon = np.column_stack((np.cos(angles), np.sin(angles)))
+    started = time.perf_counter()
+    area = _signed_area(polygon)
+    seconds = time.perf_counter() - started
+    assert area == pytest.approx(math.pi, rel=1e-10)
+    assert seconds < 2.0, f"{seconds:.2f} s"
 
 
 def test_shared_geometries_round_trip(shared_dir: Path) -> None:

@@ -43,24 +43,16 @@ def check_one_input(data: bytes) -> None:
 
 
 def _check_area(geometry: mesher_core.Geometry) -> None:
-    """``fluid_area()`` within the rounding error of a shoelace sum of the exact area.
-
-    Not exact: that it is not is pinned by ``test_fluid_area_of_a_loop_with_a_far_vertex``; a
-    larger error than the sum's own rounding would be a new bug.
-    """
+    """``fluid_area()`` is the double nearest the exact area (fractions) and positive."""
     points = geometry.boundary_graph().points
     exact = Fraction(0)
-    allowance = 0.0
     for loop in geometry.loops():
         ring = [tuple(Fraction(float(v)) for v in points[i]) for i in loop.nodes]
-        x0, y0 = ring[0]
-        twice = sum((a[0] - x0) * (b[1] - y0) - (b[0] - x0) * (a[1] - y0)
-                    for a, b in zip(ring, ring[1:] + ring[:1]))
+        twice = sum((a[0] * b[1] - b[0] * a[1] for a, b in zip(ring, ring[1:] + ring[:1])),
+                    Fraction(0))
         exact += abs(twice) / 2 if loop.depth % 2 == 0 else -abs(twice) / 2
-        reach = max(float(max(abs(x - x0), abs(y - y0))) for x, y in ring)
-        allowance += 8 * len(ring) * 2.0 ** -52 * reach * reach
     area = geometry.fluid_area()
-    if not exact > 0 or abs(Fraction(area) - exact) > Fraction(allowance):
+    if not exact > 0 or area != float(exact):
         raise AssertionError(f"fluid area {area!r}, exactly {float(exact)!r}")
 
 
