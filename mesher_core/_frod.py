@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from typing import Callable
 
 import numpy as np
@@ -67,7 +68,18 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
     """
     from ._engine import Progress  # the engine module defines the public progress record
 
+    stage_seconds: dict[str, float] = {}
+    lap_start = time.perf_counter()
+
+    def lap(stage: str) -> None:
+        """Charge the time since the last lap to ``stage`` (mesh.info["stage_seconds"])."""
+        nonlocal lap_start
+        now = time.perf_counter()
+        stage_seconds[stage] = stage_seconds.get(stage, 0.0) + now - lap_start
+        lap_start = now
+
     background = build_background(geometry, exponent=spacing_exponent)
+    lap("background")
     if max_triangles is not None:
         # a lower bound (the mean spacing of each background triangle overstates h): when
         # even that is over budget, fail now instead of after the first rows
@@ -78,11 +90,13 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
     # The mesh starts from its own copy of the initial triangulation: the background keeps
     # its repair and rim nodes, which are spacing samples, not mesh nodes.
     tri, graph = initial_triangulation(geometry)
+    lap("initial triangulation")
     if progress is not None:
         progress(Progress("background", nodes=tri.n_vertices))
     wedges = None
     if geometry.layers is not None:
         wedges = build_wedges(tri, geometry, graph, background.spacing, max_triangles)
+        lap("wedges")
         if progress is not None:
             progress(Progress("wedges", rows=wedges.rows, nodes=tri.n_vertices))
     n_before_rows = tri.n_vertices
@@ -112,17 +126,24 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
             if row(True) == 0:
                 return
 
+    lap("wedges" if wedges is not None else "initial triangulation")
     while rows.rows < MAX_ROWS and row(False) > 0:
         pass
+    lap("frontal rows")
     close()
+    lap("closing rows")
     if wedges is not None:
         # The fronts started from the layer's protected edge; now the seam may flip to Delaunay.
         tri.reopen(wedges.outermost)
+        lap("seam reopened")
         # Cells squeezed against a layer's edge (layers of close bodies, steps where a layer
         # thins) have their circumcentre inside the layer: now it may take a closing node,
         # which gives up the reopened wedges around it.
         close()
+        lap("closing rows")
     smoothed = smooth_isotropic_nodes(tri, n_before_rows, smoothing_sweeps)
+    if smoothing_sweeps:
+        lap("smoothing")
     slots = tri.triangle_ids()
     triangles = tri.slot_vertices(slots)
     layer = np.full(len(slots), -1, dtype=np.int64)
@@ -139,6 +160,7 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
     if max_triangles is not None and len(triangles) > max_triangles:
         raise MeshLimitExceeded(f"the mesh has {len(triangles)} triangles, more than the "
                                 f"limit of {max_triangles}")
+    lap("output")
     return Mesh(
         points=points,
         triangles=triangles,
@@ -152,6 +174,7 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
               "closing_rows": rows.closing_rows, "smoothing_moves": smoothed,
               "repair_nodes": background.repair_nodes,
               "unrepaired_liaisons": background.unrepaired,
+              "stage_seconds": stage_seconds,
               **({} if wedges is None else {
                   "layers": {"law": wedges.law.law, "K": wedges.law.n_layers,
                              "q": wedges.law.growth, "first_height": wedges.law.first_height,

@@ -1136,46 +1136,60 @@ cdef class Triangulation:
 
     def slot_vertices(self, triangle_ids):
         """(n, 3) vertex ids of the given triangle slots."""
-        ids = np.asarray(triangle_ids, dtype=np.int64).reshape(-1)
+        cdef const cnp.int64_t[::1] ids = np.ascontiguousarray(triangle_ids,
+                                                               dtype=np.int64).reshape(-1)
         out = np.empty((ids.shape[0], 3), dtype=np.int64)
+        cdef cnp.int64_t[:, ::1] o = out
         cdef Py_ssize_t k
         cdef long long t
         for k in range(ids.shape[0]):
             t = ids[k]
             if not (0 <= t < self.nt):
                 raise IndexError(f"no triangle slot {t}")
-            out[k, 0] = self.tv[3 * t]
-            out[k, 1] = self.tv[3 * t + 1]
-            out[k, 2] = self.tv[3 * t + 2]
+            o[k, 0] = self.tv[3 * t]
+            o[k, 1] = self.tv[3 * t + 1]
+            o[k, 2] = self.tv[3 * t + 2]
         return out
 
     def reopen(self, triangles):
         """Unprotect the given triangle slots and flip their edges until locally Delaunay."""
-        ids = [int(t) for t in np.asarray(triangles, dtype=np.int64).reshape(-1)
-               if 0 <= t < self.nt and not (self.tf[t] & T_DEAD)]
-        if self.reserve_int(&self.queue, &self.queue_cap, 3 * len(ids) + 4) != 0:
-            raise MemoryError()
+        cdef const cnp.int64_t[::1] ids = np.ascontiguousarray(triangles,
+                                                               dtype=np.int64).reshape(-1)
+        cdef Py_ssize_t i
+        cdef long long t
         cdef int k = 0
-        for t in ids:
-            self.tf[t] &= ~T_PROTECTED
-        for t in ids:
-            self.queue[k] = 3 * t
-            self.queue[k + 1] = 3 * t + 1
-            self.queue[k + 2] = 3 * t + 2
-            k += 3
+        if self.reserve_int(&self.queue, &self.queue_cap, 3 * <int>ids.shape[0] + 4) != 0:
+            raise MemoryError()
+        for i in range(ids.shape[0]):
+            t = ids[i]
+            if 0 <= t < self.nt and not (self.tf[t] & T_DEAD):
+                self.tf[t] &= ~T_PROTECTED
+                self.queue[k] = 3 * t
+                self.queue[k + 1] = 3 * t + 1
+                self.queue[k + 2] = 3 * t + 2
+                k += 3
         self.legalize(k)
+
+    def _set_protected(self, triangles, bint on):
+        cdef const cnp.int64_t[::1] ids = np.ascontiguousarray(triangles,
+                                                               dtype=np.int64).reshape(-1)
+        cdef Py_ssize_t i
+        cdef long long t
+        for i in range(ids.shape[0]):
+            t = ids[i]
+            if 0 <= t < self.nt and not (self.tf[t] & T_DEAD):
+                if on:
+                    self.tf[t] |= T_PROTECTED
+                else:
+                    self.tf[t] &= ~T_PROTECTED
 
     def unprotect(self, triangles):
         """Clear the protected flag of the given triangle slots."""
-        for t in np.asarray(triangles, dtype=np.int64).reshape(-1):
-            if 0 <= t < self.nt and not (self.tf[t] & T_DEAD):
-                self.tf[t] &= ~T_PROTECTED
+        self._set_protected(triangles, False)
 
     def protect(self, triangles):
         """Mark triangles (ids from :meth:`triangle_ids`) as protected."""
-        for t in np.asarray(triangles, dtype=np.int64).reshape(-1):
-            if 0 <= t < self.nt and not (self.tf[t] & T_DEAD):
-                self.tf[t] |= T_PROTECTED
+        self._set_protected(triangles, True)
 
     @property
     def n_vertices(self):
@@ -1233,8 +1247,18 @@ cdef class Triangulation:
 
     def flags(self, triangle_ids):
         """Per-triangle flag bits (2 protected, 4 outside) for the given slot ids."""
-        ids = np.asarray(triangle_ids, dtype=np.int64)
-        return np.array([self.tf[t] for t in ids], dtype=np.uint8)
+        cdef const cnp.int64_t[::1] ids = np.ascontiguousarray(triangle_ids,
+                                                               dtype=np.int64).reshape(-1)
+        out = np.empty(ids.shape[0], dtype=np.uint8)
+        cdef unsigned char[::1] o = out
+        cdef Py_ssize_t k
+        cdef long long t
+        for k in range(ids.shape[0]):
+            t = ids[k]
+            if not (0 <= t < self.nt):
+                raise IndexError(f"no triangle slot {t}")
+            o[k] = self.tf[t]
+        return out
 
     def check(self):
         """Verify the structure (neighbour symmetry, orientation, vertex fans); raise on error."""
