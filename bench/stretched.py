@@ -15,8 +15,8 @@ Measures, in one run and on the same machine state:
    ``layers: {thickness: 0.05, max_aspect_ratio: 1000}``, in a circular far field of
    radius 20, grown until FroD makes at least 10^6 triangles; the same figures, the
    throughput ratio against its target, and where FroD's time goes: the stages reported
-   through ``progress`` in the timed runs, and a finer split from one extra run that calls
-   the stages one by one as ``mesher_core/_frod.py`` does (:func:`staged_frod`).
+   through ``progress`` in the timed runs, and the finer split that ``generate`` records in
+   ``mesh.info["stage_seconds"]`` from one extra run in a fresh process.
 
 Timings exclude reading and validating the geometry. Triangle makes no stretched cells, so
 its layer columns are empty; its quality figures are those of the whole mesh.
@@ -155,79 +155,23 @@ def mesh_frod(geometry: mesher_core.Geometry, seed: int) -> FrodRun:
     return FrodRun(seconds, mesh, clock.stages(), clock.row_log)
 
 
-def staged_frod(geometry: mesher_core.Geometry) -> tuple[dict[str, float], dict[str, float],
+def staged_frod(geometry: mesher_core.Geometry) -> tuple[dict[str, float], float,
                                                           mesher_core.Mesh]:
-    """FroD's stages called one by one, as ``mesher_core/_frod.py`` calls them.
+    """One ``generate`` run split into FroD's stages, from ``mesh.info["stage_seconds"]``
+    (``mesher_core/_frod.py`` times each stage itself: background, initial triangulation,
+    wedges, frontal rows, closing rows, seam reopened, output).
 
-    Splits what the progress reports lump together: the background field from the initial
-    triangulation, the seam reopening, the triangle list and the per-triangle layer labels
-    (a Python loop over every slot) from the :class:`~mesher_core.Mesh` construction. It
-    mirrors ``frod_mesh`` (without cancellation, limits and the optional smoothing); the
-    caller checks that it makes the same mesh as ``generate``.
-
-    Returns the seconds of each stage, the process's peak RSS (MB) at the end of each stage
-    (a high-water mark: meaningful in a fresh process, see :func:`run_staged_probe`) and the
-    mesh.
+    Returns the seconds of each stage, the process's peak RSS (MB) at the end (meaningful
+    in a fresh process, see :func:`run_staged_probe`) and the mesh.
     """
-    from mesher_core._frod import MAX_ROWS
-    from mesher_core._initial import initial_triangulation
-    from mesher_core.background import build_background
-    from mesher_core.frontal import FrontalRows
-    from mesher_core.wedges import build_wedges
-
-    seconds: dict[str, float] = {}
-    peaks: dict[str, float] = {}
-    mark = time.perf_counter()
-
-    def lap(name: str) -> None:
-        nonlocal mark
-        now = time.perf_counter()
-        seconds[name] = seconds.get(name, 0.0) + now - mark
-        peaks[name] = max_rss_mb()
-        mark = now
-
-    background = build_background(geometry)
-    lap("background field")
-    tri, graph = initial_triangulation(geometry)
-    lap("initial triangulation")
-    wedges = build_wedges(tri, geometry, graph, background.spacing)
-    lap("wedges")
-    rows = FrontalRows(tri, background.spacing, geometry.tolerance,
-                       [curve.kind != "farfield" for curve in geometry.curves])
-    closing = False
-    while rows.rows < MAX_ROWS:
-        inserted = rows.row(closing)
-        lap("closing rows" if closing else "frontal rows")
-        if inserted == 0:
-            if closing:
-                break
-            closing = True
-    tri.reopen(wedges.outermost)
-    lap("seam reopened")
-    slots = tri.triangle_ids()
-    triangles = tri.slot_vertices(slots)
-    lap("triangle list")
-    layer = np.full(len(slots), -1, dtype=np.int64)
-    for k, (slot, triple) in enumerate(zip(slots.tolist(), map(tuple, triangles.tolist()))):
-        entry = wedges.layer_of.get(slot)
-        if entry is not None and entry[1] == triple:
-            layer[k] = entry[0]
-    lap("layer labels")
-    protected = (tri.flags(slots) & 2).astype(np.int8)
-    mesh = mesher_core.Mesh(
-        points=tri.points(), triangles=triangles,
-        boundary_edges={curve.name: graph.segments[graph.segment_curve == k]
-                        for k, curve in enumerate(geometry.curves)},
-        curve_kinds={c.name: c.kind for c in geometry.curves},
-        cell_data={"protected": protected, "layer": layer})
-    lap("flags + Mesh")
-    return seconds, peaks, mesh
+    mesh = mesher_core.generate(geometry)
+    return dict(mesh.info["stage_seconds"]), max_rss_mb(), mesh
 
 
 def staged_probe(geometry_path: str) -> None:
     """Body of the subprocess: :func:`staged_frod` on a geometry file, printed as JSON."""
-    seconds, peaks, mesh = staged_frod(mesher_core.load_geometry(geometry_path))
-    print(json.dumps({"seconds": seconds, "peak_mb": peaks, "triangles": mesh.n_triangles,
+    seconds, peak, mesh = staged_frod(mesher_core.load_geometry(geometry_path))
+    print(json.dumps({"seconds": seconds, "peak_mb": peak, "triangles": mesh.n_triangles,
                       "layer_cells": int(np.count_nonzero(mesh.cell_data["layer"] >= 0))}))
 
 
@@ -379,21 +323,18 @@ def print_row_costs(run: FrodRun) -> None:
 
 
 def print_staged(probe: dict, reference: Run, imports_only: float) -> None:
-    seconds, peaks = probe["seconds"], probe["peak_mb"]
+    seconds = probe["seconds"]
     total = sum(seconds.values())
     same = (probe["triangles"] == reference.mesh.n_triangles and probe["layer_cells"]
             == int(np.count_nonzero(np.asarray(reference.mesh.cell_data["layer"]) >= 0)))
-    print(f"FroD stages called one by one (one extra run in a fresh subprocess, {total:.3f} s "
-          f"against {reference.seconds:.3f} s for the fastest generate(); "
-          + ("same triangle and layer-cell counts as generate" if same else
-             "NOT the same mesh as generate: bench/stretched.py staged_frod is out of step "
-             "with mesher_core/_frod.py") + "):")
-    print(f"  {'stage':<24}{'seconds':>9}{'share':>8}{'peak RSS MB':>13}{'peak rise':>11}")
-    previous = imports_only
+    print(f"FroD stages (mesh.info['stage_seconds'] of one extra run in a fresh subprocess, "
+          f"{total:.3f} s against {reference.seconds:.3f} s for the fastest generate(); "
+          + ("same triangle and layer-cell counts" if same else "NOT the same mesh") + f"; "
+          f"peak RSS {probe['peak_mb']:.1f} MB, {probe['peak_mb'] - imports_only:.1f} over "
+          "imports):")
+    print(f"  {'stage':<24}{'seconds':>9}{'share':>8}")
     for name, value in seconds.items():
-        print(f"  {name:<24}{value:>9.3f}{value / total:>8.1%}{peaks[name]:>13.1f}"
-              f"{peaks[name] - previous:>11.1f}")
-        previous = max(previous, peaks[name])
+        print(f"  {name:<24}{value:>9.3f}{value / total:>8.1%}")
 
 
 # --------------------------------------------------------------------------------- main

@@ -56,6 +56,36 @@ def _drop_unused_points(points: np.ndarray, triangles: np.ndarray, n_boundary: i
     return points[used], new_id[triangles]
 
 
+def _layer_labels(slots: np.ndarray, triangles: np.ndarray, protected: np.ndarray,
+                  wedges, outermost_corners: np.ndarray) -> np.ndarray:
+    """The layer index of each final triangle (-1 outside the layers).
+
+    A wedge slot still protected holds its wedge (protected triangles never change); a
+    reopened one holds it while it has the same corners as before the reopening.
+    """
+    layer = np.full(len(slots), -1, dtype=np.int64)
+    if len(wedges.slots) == 0:
+        return layer
+    size = max(int(slots.max(initial=-1)), int(wedges.slots.max())) + 1
+    record = np.full(size, -1, dtype=np.int64)
+    record[wedges.slots] = np.arange(len(wedges.slots))
+    kept = np.zeros(size, dtype=bool)
+    kept[slots[protected != 0]] = True
+    outermost = np.asarray(wedges.outermost, dtype=np.int64)
+    if len(outermost):
+        position = np.full(size, -1, dtype=np.int64)
+        position[slots] = np.arange(len(slots))
+        where = position[outermost]
+        live = where >= 0
+        same = np.zeros(len(outermost), dtype=bool)
+        same[live] = np.all(triangles[where[live]] == outermost_corners[live], axis=1)
+        kept[outermost[same]] = True
+    k = record[slots]
+    wedge = (k >= 0) & kept[slots]
+    layer[wedge] = wedges.layers[k[wedge]]
+    return layer
+
+
 def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
               should_cancel: Callable[[], bool] | None = None,
               max_triangles: int | None = None, spacing_exponent: float = 1.0,
@@ -106,11 +136,11 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
         frontal = [True] * len(frontal)
     rows = FrontalRows(tri, background.spacing, geometry.tolerance, frontal)
 
-    def row(closing: bool) -> int:
+    def row(closing: bool, rescan: bool = False) -> int:
         """One row, between a cancel check and the budget check and progress report."""
         if should_cancel is not None and should_cancel():
             raise MeshingCancelled(f"cancelled after {rows.rows} frontal rows")
-        inserted = rows.row(closing)
+        inserted = rows.row(closing, rescan)
         if max_triangles is not None and 2 * tri.n_vertices > max_triangles:
             raise MeshLimitExceeded(
                 f"the mesh would exceed the limit of {max_triangles} triangles "
@@ -122,8 +152,8 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
 
     def close() -> None:
         """Closing rows: refine the cells the fronts left above the closing angle."""
-        for _ in range(MAX_CLOSING_ROWS):
-            if row(True) == 0:
+        for k in range(MAX_CLOSING_ROWS):
+            if row(True, rescan=k == 0) == 0:
                 return
 
     lap("wedges" if wedges is not None else "initial triangulation")
@@ -134,6 +164,7 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
     lap("closing rows")
     if wedges is not None:
         # The fronts started from the layer's protected edge; now the seam may flip to Delaunay.
+        outermost_corners = tri.slot_vertices(wedges.outermost)
         tri.reopen(wedges.outermost)
         lap("seam reopened")
         # Cells squeezed against a layer's edge (layers of close bodies, steps where a layer
@@ -146,17 +177,10 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
         lap("smoothing")
     slots = tri.triangle_ids()
     triangles = tri.slot_vertices(slots)
-    layer = np.full(len(slots), -1, dtype=np.int64)
-    if wedges is not None and len(wedges.slots):
-        # which final triangles are still the wedges recorded in their slots
-        record = np.full(max(int(slots.max()), int(wedges.slots.max())) + 1, -1, dtype=np.int64)
-        record[wedges.slots] = np.arange(len(wedges.slots))
-        k = record[slots]
-        same = k >= 0
-        same[same] = np.all(wedges.corners[k[same]] == triangles[same], axis=1)
-        layer[same] = wedges.layers[k[same]]
-    points, triangles = _drop_unused_points(tri.points(), triangles, graph.points.shape[0])
     protected = (tri.flags(slots) & 2).astype(np.int8)
+    if wedges is not None:
+        layer = _layer_labels(slots, triangles, protected, wedges, outermost_corners)
+    points, triangles = _drop_unused_points(tri.points(), triangles, graph.points.shape[0])
     if max_triangles is not None and len(triangles) > max_triangles:
         raise MeshLimitExceeded(f"the mesh has {len(triangles)} triangles, more than the "
                                 f"limit of {max_triangles}")

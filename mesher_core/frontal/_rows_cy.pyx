@@ -194,7 +194,7 @@ cdef class FrontalRows:
         if self.reserve_vh(tri.nv) != 0:
             raise MemoryError()
         for i in range(tri.nv):
-            self.vh[i] = spacing.at(tri.xy[2 * i], tri.xy[2 * i + 1])
+            self.vh[i] = -1.0      # looked up when first needed (most wedge nodes never are)
         self._seed_all()
 
     cdef int reserve_vh(self, int n) noexcept nogil:
@@ -245,6 +245,11 @@ cdef class FrontalRows:
     cdef bint fluid(self, int t) noexcept nogil:
         return not (self.tri.tf[t] & (T_DEAD | T_OUTSIDE)) and not self.tri.is_ghost(t)
 
+    cdef inline double node_h(self, int v) noexcept nogil:
+        if self.vh[v] < 0.0:
+            self.vh[v] = self.spacing.at(self.tri.xy[2 * v], self.tri.xy[2 * v + 1])
+        return self.vh[v]
+
     cdef bint good(self, int t) noexcept nogil:
         """Well shaped and not larger than the local spacing; protected wedges count as good."""
         cdef int a = self.tri.tv[3 * t], b = self.tri.tv[3 * t + 1], c = self.tri.tv[3 * t + 2]
@@ -270,7 +275,7 @@ cdef class FrontalRows:
             result = False
         else:
             # h at the centroid of a linear field: the mean of the corners' h
-            h = (self.vh[a] + self.vh[b] + self.vh[c]) / 3.0
+            h = (self.node_h(a) + self.node_h(b) + self.node_h(c)) / 3.0
             result = mx <= C_GOOD_SIZE * C_GOOD_SIZE * h * h
         self.good_key[3 * t] = a
         self.good_key[3 * t + 1] = b
@@ -645,6 +650,7 @@ cdef class FrontalRows:
             # two obtuse neighbours: their circumcentres' midpoint would fit neither cell;
             # the next closing row looks at this cell again
             self.discarded += 1
+            self.push_retry(hint)
             return
         if q >= 0:
             # Two new nodes of the same row too close: merge them at their midpoint; the merged
@@ -712,18 +718,22 @@ cdef class FrontalRows:
         self.n_retry = 0
         return 0
 
-    def row(self, bint closing=False):
+    def row(self, bint closing=False, bint rescan=False):
         """Run one frontal row; returns the number of nodes inserted.
 
-        With ``closing``, the row instead refines every bad triangle whose largest angle
-        exceeds gamma(a) (see ``close_obtuse``), looking at all triangles once.
+        With ``closing``, the row instead refines every triangle whose largest angle exceeds
+        the closing angle (see ``close_obtuse``). Like a frontal row it looks only around the
+        nodes the last row inserted; ``rescan`` makes it look at every triangle (the first
+        closing row, and the first after the mesh changed elsewhere).
         """
         cdef int k, v, where, status = 0
         cdef Triangulation tri = self.tri
         cdef void* p
         if closing:
-            self.n_cand = 0
-            self._seed_all()
+            if rescan:
+                self.n_cand = 0
+                self.n_retry = 0
+                self._seed_all()
             self.closing_rows += 1
         self.closing = closing
         with nogil:

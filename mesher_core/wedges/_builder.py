@@ -44,9 +44,9 @@ class WedgeLayers:
     Attributes
     ----------
     law : LayerLaw
-    slots, layers, corners : ndarray
-        Every wedge triangle's slot, layer index and vertex triple; the triple tells whether
-        the slot still holds that triangle (reopened wedges may be re-triangulated).
+    slots, layers : ndarray
+        Every wedge triangle's slot and layer index. Protected slots never change; only the
+        reopened ``outermost`` ones may be re-triangulated.
     rows : int
         Rows of wedges built.
     nodes : int
@@ -56,7 +56,6 @@ class WedgeLayers:
     law: LayerLaw
     slots: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.int64))
     layers: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.int64))
-    corners: np.ndarray = field(default_factory=lambda: np.empty((0, 3), dtype=np.int64))
     rows: int = 0
     nodes: int = 0
     strings: int = 0
@@ -230,7 +229,6 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
                        "d": np.zeros(len(s.nodes)), "scale": thickness / layers.thickness,
                        "active": active, "passive": passive, "normals": normals})
     wedge_slots: list[np.ndarray] = []
-    wedge_corners: list[np.ndarray] = []
     wedge_rows: list[np.ndarray] = []
     top_pairs: list[np.ndarray] = []
     top_base = [0]
@@ -261,7 +259,8 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
             new_pos = pos + v[:, None] * normals
             if spacing is not None and go.any():
                 top_width = _widths(new_pos, s.closed)
-                go &= top_width <= SEAM_WIDTH * spacing(new_pos)
+                going = np.flatnonzero(go)
+                go[going] = top_width[going] <= SEAM_WIDTH * spacing(new_pos[going])
             go = _with_a_partner(go, s.closed)
             new_ids = np.full(len(pos), -1)
             moving = np.flatnonzero(go)
@@ -282,7 +281,6 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
                 slots = found[whole].reshape(-1)
                 tri.protect(slots)
                 wedge_slots.append(slots)
-                wedge_corners.append(tri.slot_vertices(slots))
                 wedge_rows.append(np.full(len(slots), row, dtype=np.int64))
                 # the column's latest wedges, by the column's left node
                 columns = f["top"]
@@ -313,7 +311,6 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
                                     "rows of wedges)")
     if wedge_slots:
         result.slots = np.concatenate(wedge_slots)
-        result.corners = np.concatenate(wedge_corners)
         result.layers = np.concatenate(wedge_rows)
         pairs = np.concatenate(top_pairs)
         latest = np.concatenate([f["top"][f["top"] >= 0] for f in fronts])
