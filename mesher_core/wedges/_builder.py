@@ -32,6 +32,10 @@ RAY_SHARE_OTHER = 0.8
 THICKNESS_SLACK = 0.25
 #: A column stops where its cells would be wider than this many isotropic spacings.
 SEAM_WIDTH = 2.0
+#: The seam-width test looks the spacing up again once a column has grown by this many
+#: spacings since the last look-up (with the gradient limit of 0.25, h has changed by at
+#: most ~6 %).
+SPACING_REFRESH = 0.25
 #: Where a layer thins between close bodies, its thickness changes by at most this much per
 #: unit length along the wall: an abrupt step would leave slivers at the step's corner.
 THICKNESS_SLOPE = 0.5
@@ -227,7 +231,8 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
         fronts.append({"string": s, "ids": s.nodes.copy(), "pos": base.copy(),
                        "face": _mean_faces(base, s.closed),
                        "d": np.zeros(len(s.nodes)), "scale": thickness / layers.thickness,
-                       "active": active, "passive": passive, "normals": normals})
+                       "active": active, "passive": passive, "normals": normals,
+                       "h": np.zeros(len(s.nodes)), "h_at": np.full(len(s.nodes), np.inf)})
     wedge_slots: list[np.ndarray] = []
     wedge_rows: list[np.ndarray] = []
     top_pairs: list[np.ndarray] = []
@@ -260,7 +265,15 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
             if spacing is not None and go.any():
                 top_width = _widths(new_pos, s.closed)
                 going = np.flatnonzero(go)
-                go[going] = top_width[going] <= SEAM_WIDTH * spacing(new_pos[going])
+                # h barely changes over one cell height (its gradient is limited): look it up
+                # again only where the column has moved SPACING_REFRESH * h since the last time
+                h, seen_at = f["h"], f["h_at"]
+                stale = going[~(np.abs(f["d"][going] + v[going] - seen_at[going])
+                                <= SPACING_REFRESH * h[going])]
+                if len(stale):
+                    h[stale] = spacing(new_pos[stale])
+                    seen_at[stale] = f["d"][stale] + v[stale]
+                go[going] = top_width[going] <= SEAM_WIDTH * h[going]
             go = _with_a_partner(go, s.closed)
             new_ids = np.full(len(pos), -1)
             moving = np.flatnonzero(go)
