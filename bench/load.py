@@ -27,10 +27,6 @@ import json
 import os
 import random
 import secrets
-import shutil
-import signal
-import socket
-import subprocess
 import sys
 import tempfile
 import time
@@ -42,133 +38,13 @@ from typing import Any
 import httpx
 
 ROOT = Path(__file__).resolve().parents[1]
-TERMINAL = ("succeeded", "failed", "canceled")
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))  # for bench._common, also when loaded by file path
+
+from bench._common import TERMINAL, ServiceStack, percentile as _percentile  # noqa: E402
+from bench._common import shared_dir as _shared_dir  # noqa: E402
 
 __all__ = ["LoadReport", "ServiceStack", "run_load", "main"]
-
-
-def _shared_dir() -> Path:
-    candidate = ROOT.parent / "shared"
-    return candidate if candidate.is_dir() else Path(os.environ.get("FROD_SHARED", candidate))
-
-
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
-
-
-def _percentile(values: list[float], q: float) -> float:
-    """Nearest-rank percentile (q in 0..100); NaN for no values."""
-    if not values:
-        return float("nan")
-    ordered = sorted(values)
-    rank = max(1, min(len(ordered), round(q / 100 * len(ordered) + 0.5)))
-    return ordered[rank - 1]
-
-
-# ------------------------------------------------------------------------------------------------
-# The service under load
-# ------------------------------------------------------------------------------------------------
-class ServiceStack:
-    """The service on a free loopback port, with a private Redis and RQ workers for ``rq``.
-
-    Parameters
-    ----------
-    folder : Path
-        Scratch folder (data, logs, Redis files).
-    backend : {"embedded", "rq"}
-    keys : list of str
-        API keys the server accepts.
-    per_key_limit : int or None
-        ``FROD_MAX_ACTIVE_JOBS_PER_KEY``.
-    slots : int
-        Job processes at once (embedded) or RQ workers (rq).
-    """
-
-    def __init__(self, folder: Path, backend: str, *, keys: list[str],
-                 per_key_limit: int | None, slots: int) -> None:
-        self.folder = Path(folder)
-        self.backend = backend
-        self.slots = slots
-        self.port = _free_port()
-        self.url = f"http://127.0.0.1:{self.port}"
-        self.env = {**os.environ, "FROD_DATA_DIR": str(self.folder / "data"),
-                    "FROD_BACKEND": backend, "FROD_MAX_CONCURRENT_JOBS": str(slots),
-                    "FROD_API_KEYS": ",".join(keys),
-                    "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT),
-                                                                os.environ.get("PYTHONPATH")]))}
-        if per_key_limit:
-            self.env["FROD_MAX_ACTIVE_JOBS_PER_KEY"] = str(per_key_limit)
-        self.processes: list[subprocess.Popen] = []
-
-    def _spawn(self, args: list[str], log_name: str) -> subprocess.Popen:
-        with open(self.folder / log_name, "ab") as log:
-            process = subprocess.Popen(args, cwd=ROOT, env=self.env, stdout=log,
-                                       stderr=subprocess.STDOUT, start_new_session=True)
-        self.processes.append(process)
-        return process
-
-    def start(self, timeout: float = 60.0) -> "ServiceStack":
-        self.folder.mkdir(parents=True, exist_ok=True)
-        if self.backend == "rq":
-            redis_port = _free_port()
-            binary = shutil.which("redis-server")
-            if binary is None:
-                raise RuntimeError("the rq backend needs redis-server")
-            self._spawn([binary, "--port", str(redis_port), "--bind", "127.0.0.1", "--save",
-                         "", "--appendonly", "no", "--dir", str(self.folder)], "redis.log")
-            self.env["FROD_REDIS_URL"] = f"redis://127.0.0.1:{redis_port}/0"
-            self.env["FROD_REDIS_NAMESPACE"] = "load"
-            self._wait_for_redis(redis_port, timeout)
-            for index in range(self.slots):
-                self._spawn([sys.executable, "-m", "service", "worker"], f"worker{index}.log")
-        self.server = self._spawn([sys.executable, "-m", "service", "serve", "--host",
-                                   "127.0.0.1", "--port", str(self.port), "--log-level",
-                                   "warning"], "server.log")
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if self.server.poll() is not None:
-                raise RuntimeError(f"server exited with {self.server.returncode}: "
-                                   + (self.folder / "server.log").read_text()[-2000:])
-            try:
-                ready = httpx.get(self.url + "/readyz", timeout=2)
-                if ready.status_code == 200 and (self.backend != "rq" or self._workers_up()):
-                    return self
-            except httpx.HTTPError:
-                pass
-            time.sleep(0.1)
-        self.stop()
-        raise RuntimeError("the service did not become ready")
-
-    def _workers_up(self) -> bool:
-        metrics = httpx.get(self.url + "/metrics", timeout=2).text
-        return f"frod_job_slots {self.slots}" in metrics
-
-    @staticmethod
-    def _wait_for_redis(port: int, timeout: float) -> None:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            try:
-                with socket.create_connection(("127.0.0.1", port), timeout=1) as sock:
-                    sock.sendall(b"PING\r\n")
-                    if sock.recv(64).startswith(b"+PONG"):
-                        return
-            except OSError:
-                pass
-            time.sleep(0.05)
-        raise RuntimeError("redis-server did not start")
-
-    def stop(self) -> None:
-        # Server and workers first (they shut down cleanly), Redis last.
-        for process in reversed(self.processes):
-            if process.poll() is None:
-                process.send_signal(signal.SIGTERM)
-                try:
-                    process.wait(timeout=20)
-                except subprocess.TimeoutExpired:
-                    os.killpg(process.pid, signal.SIGKILL)
-                    process.wait(timeout=5)
 
 
 # ------------------------------------------------------------------------------------------------

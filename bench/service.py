@@ -1,18 +1,24 @@
-"""Throughput and latency of the HTTP meshing service, on loopback only.
+"""Throughput, latency and overhead of the HTTP meshing service, on loopback only.
 
-Starts ``python -m service serve`` (embedded backend, fresh data folder) once per job-slot
-setting, lets ``--clients`` concurrent clients push ``--jobs`` meshing jobs through it (each:
-submit with ``Prefer: wait``, then download the MSH 4.1 file), and prints for each setting:
+For each backend (``embedded``; ``rq`` with its own ``redis-server`` and one RQ worker per
+slot) and each job-slot setting, starts the service with a fresh data folder on 127.0.0.1 and:
 
-* jobs/s over the whole run;
-* p50 / p99 of submit-to-downloadable (from the POST to the end of the mesh download);
-* the mesher's own time per job as the job reports it, and the same geometry meshed in this
-  process without the service, so the service's overhead shows as a ratio.
+1. **unloaded**: ``--sequential`` jobs one after the other from a single client (nothing
+   queues), each submitted with ``Prefer: wait`` and its MSH 4.1 file downloaded. The service
+   overhead of a job is its submit-to-downloaded time minus the mesher's own time for the same
+   geometry measured in this process without the service; its p50 is the overhead figure
+   (target: <= 20 ms on the embedded backend).
+2. **loaded**: ``--jobs`` jobs from ``--clients`` concurrent clients: jobs/s, p50/p99 of
+   submit-to-downloaded (mostly time spent queued behind the other clients' jobs), the p50 of
+   the same less the job's time queued and the in-process mesher time (the overhead that
+   remains under load), and the slot time per job (slots / jobs/s). The ratio of the throughput
+   of the last slot setting to the first is printed per backend (target: >= 1.7 for 2 slots
+   over 1 on the embedded backend).
 
-Every request goes to 127.0.0.1; the run is bounded by ``--time-limit`` seconds per setting.
+The run is bounded by ``--time-limit`` seconds per setting.
 
-    .venv/bin/python bench/service.py                       # 200 jobs, 20 clients, slots 1 and 2
-    .venv/bin/python bench/service.py --jobs 50 --slots 2   # quicker
+    .venv/bin/python bench/service.py                 # 200 jobs, 20 clients, slots 1 and 2, both
+    .venv/bin/python bench/service.py --jobs 50 --backend embedded   # quicker
 """
 
 from __future__ import annotations
@@ -21,10 +27,7 @@ import argparse
 import asyncio
 import json
 import os
-import signal
-import socket
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -35,114 +38,79 @@ import httpx
 
 ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))  # run from a checkout without `pip install -e .`
+    sys.path.insert(0, str(ROOT))  # for bench._common and mesher_core from a checkout
 
-
-def _shared_dir() -> Path:
-    candidate = ROOT.parent / "shared"
-    return candidate if candidate.is_dir() else Path(os.environ.get("FROD_SHARED", candidate))
-
-
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
-
-
-def _percentile(values: list[float], q: float) -> float:
-    """Nearest-rank percentile (q in 0..100)."""
-    ordered = sorted(values)
-    rank = max(1, min(len(ordered), round(q / 100 * len(ordered) + 0.5)))
-    return ordered[rank - 1]
-
-
-class _Server:
-    """The service in a subprocess on a free loopback port."""
-
-    def __init__(self, data_dir: Path, slots: int) -> None:
-        self.port = _free_port()
-        self.url = f"http://127.0.0.1:{self.port}"
-        env = {**os.environ, "FROD_DATA_DIR": str(data_dir),
-               "FROD_MAX_CONCURRENT_JOBS": str(slots), "FROD_BACKEND": "embedded",
-               "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT),
-                                                           os.environ.get("PYTHONPATH")]))}
-        self.log = open(data_dir.parent / f"server-{slots}.log", "wb")
-        self.process = subprocess.Popen(
-            [sys.executable, "-m", "service", "serve", "--host", "127.0.0.1", "--port",
-             str(self.port), "--log-level", "warning"], cwd=ROOT, env=env, stdout=self.log,
-            stderr=subprocess.STDOUT)
-
-    def wait_ready(self, timeout: float = 60.0) -> None:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if self.process.poll() is not None:
-                raise RuntimeError(f"server exited with {self.process.returncode}")
-            try:
-                if httpx.get(self.url + "/readyz", timeout=1).status_code == 200:
-                    return
-            except httpx.HTTPError:
-                pass
-            time.sleep(0.1)
-        raise RuntimeError("server did not become ready")
-
-    def stop(self) -> None:
-        self.process.send_signal(signal.SIGTERM)
-        try:
-            self.process.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            self.process.kill()
-            self.process.wait()
-        self.log.close()
+from bench._common import ServiceStack, percentile, shared_dir  # noqa: E402
 
 
 @dataclass
 class _Run:
+    backend: str
     slots: int
+    clients: int
     latencies: list[float] = field(default_factory=list)
+    queued: list[float] = field(default_factory=list)
     mesher_s: list[float] = field(default_factory=list)
     failures: list[str] = field(default_factory=list)
     wall_s: float = 0.0
     abandoned: int = 0
 
+    @property
+    def done(self) -> int:
+        return len(self.latencies)
 
-async def _client(http: httpx.AsyncClient, body: bytes, engine: str, todo: list[int],
-                  run: _Run, deadline: float) -> None:
-    while todo and time.monotonic() < deadline:
-        todo.pop()
-        started = time.monotonic()
-        response = await http.post("/v1/mesh-jobs", params={"engine": engine}, content=body,
-                                   headers={"Content-Type": "application/json",
-                                            "Prefer": "wait=30"})
-        job = response.json()
-        if response.status_code not in (201, 202):
-            run.failures.append(f"submit {response.status_code}: {job.get('detail')}")
-            continue
-        while job["status"] in ("queued", "running"):
-            if time.monotonic() > deadline:
-                run.abandoned += 1
-                return
-            await asyncio.sleep(0.05)
-            job = (await http.get(job["links"]["self"])).json()
-        if job["status"] != "succeeded":
-            run.failures.append(f"job {job['status']}: {(job.get('error') or {}).get('detail')}")
-            continue
-        download = await http.get(job["links"]["mesh"]["msh41"])
-        if download.status_code != 200 or not download.content:
-            run.failures.append(f"download {download.status_code}")
-            continue
-        run.latencies.append(time.monotonic() - started)
-        run.mesher_s.append(job["result"]["mesher_s"])
+    @property
+    def rate(self) -> float:
+        return self.done / self.wall_s if self.wall_s else 0.0
 
 
-async def _drive(url: str, body: bytes, engine: str, jobs: int, clients: int,
-                 time_limit: float, run: _Run) -> None:
+async def _one_job(http: httpx.AsyncClient, body: bytes, engine: str, run: _Run,
+                   deadline: float) -> bool:
+    """Submit, wait, download; False once past the deadline."""
+    started = time.monotonic()
+    response = await http.post("/v1/mesh-jobs", params={"engine": engine}, content=body,
+                               headers={"Content-Type": "application/json",
+                                        "Prefer": "wait=30"})
+    job = response.json()
+    if response.status_code not in (201, 202):
+        run.failures.append(f"submit {response.status_code}: {job.get('detail')}")
+        return True
+    while job["status"] in ("queued", "running"):
+        if time.monotonic() > deadline:
+            run.abandoned += 1
+            return False
+        await asyncio.sleep(0.01)
+        job = (await http.get(job["links"]["self"])).json()
+    if job["status"] != "succeeded":
+        run.failures.append(f"job {job['status']}: {(job.get('error') or {}).get('detail')}")
+        return True
+    download = await http.get(job["links"]["mesh"]["msh41"])
+    if download.status_code != 200 or not download.content.startswith(b"$MeshFormat"):
+        run.failures.append(f"download {download.status_code}")
+        return True
+    run.latencies.append(time.monotonic() - started)
+    run.queued.append(job["timings"]["queued_s"] or 0.0)
+    run.mesher_s.append(job["result"]["mesher_s"])
+    return True
+
+
+async def _drive(url: str, body: bytes, engine: str, jobs: int, time_limit: float,
+                 run: _Run) -> None:
     todo = list(range(jobs))
-    limits = httpx.Limits(max_connections=clients, max_keepalive_connections=clients)
+    limits = httpx.Limits(max_connections=run.clients, max_keepalive_connections=run.clients)
     async with httpx.AsyncClient(base_url=url, timeout=60, limits=limits) as http:
+        # One job first, not counted: the first request of a connection pays for its set-up.
+        await _one_job(http, body, engine, _Run(run.backend, run.slots, 1), time.monotonic() + 60)
+
+        async def client() -> None:
+            while todo and time.monotonic() < deadline:
+                todo.pop()
+                if not await _one_job(http, body, engine, run, deadline):
+                    return
+
         started = time.monotonic()
         deadline = started + time_limit
-        await asyncio.gather(*(_client(http, body, engine, todo, run, deadline)
-                               for _ in range(clients)))
+        await asyncio.gather(*(client() for _ in range(run.clients)))
         run.wall_s = time.monotonic() - started
     run.abandoned += len(todo)
 
@@ -160,11 +128,19 @@ def _in_process_mesher_s(document: dict, engine: str, repeats: int) -> float:
     return statistics.median(times)
 
 
+def _ms(value: float) -> str:
+    return f"{value * 1000:.1f}"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--jobs", type=int, default=200)
     parser.add_argument("--clients", type=int, default=20)
+    parser.add_argument("--sequential", type=int, default=40,
+                        help="jobs sent one at a time for the unloaded overhead (0: none)")
     parser.add_argument("--slots", default="1,2", help="job-slot settings to compare")
+    parser.add_argument("--backend", nargs="+", default=["embedded", "rq"],
+                        choices=["embedded", "rq"])
     parser.add_argument("--geometry", default="naca0012-euler")
     parser.add_argument("--engine", default="frod")
     parser.add_argument("--time-limit", type=float, default=180.0,
@@ -172,57 +148,81 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", type=Path, help="also write the figures to this file")
     args = parser.parse_args(argv)
     slot_settings = [int(s) for s in args.slots.split(",")]
-    path = _shared_dir() / "geometries" / f"{args.geometry}.json"
+    path = shared_dir() / "geometries" / f"{args.geometry}.json"
     document = json.loads(path.read_text())
     body = json.dumps(document).encode()
 
-    in_process = _in_process_mesher_s(document, args.engine, repeats=10)
+    in_process = _in_process_mesher_s(document, args.engine, repeats=15)
     print(f"geometry {args.geometry}, engine {args.engine}, {args.jobs} jobs, "
-          f"{args.clients} clients, {os.cpu_count()} CPUs")
-    print(f"in-process mesher (no service): {in_process * 1000:.1f} ms per mesh (median of 10)")
-    runs = []
-    with tempfile.TemporaryDirectory(prefix="frod-bench-") as folder:
+          f"{args.clients} clients, {os.cpu_count()} CPUs, loopback")
+    print(f"in-process mesher (no service): {_ms(in_process)} ms per mesh (median of 15)")
+    report: dict = {"geometry": args.geometry, "engine": args.engine, "jobs": args.jobs,
+                    "clients": args.clients, "in_process_mesher_s": in_process, "runs": []}
+    failed = False
+    header = (f"{'backend':>8} {'slots':>5} {'clients':>7} {'done':>5} {'fail':>4} {'left':>4} "
+              f"{'jobs/s':>7} {'p50 ms':>8} {'p99 ms':>8} {'ovh p50':>8} {'ovh p99':>8} "
+              f"{'slot ms/job':>11} {'job mesher':>10}")
+    lines = []
+    for backend in args.backend:
+        rates = {}
         for slots in slot_settings:
-            data = Path(folder) / f"data-{slots}"
-            server = _Server(data, slots)
-            try:
-                server.wait_ready()
-                run = _Run(slots)
-                asyncio.run(_drive(server.url, body, args.engine, args.jobs, args.clients,
-                                   args.time_limit, run))
-                runs.append(run)
-            finally:
-                server.stop()
-
-    print(f"{'slots':>5} {'done':>5} {'fail':>4} {'left':>4} {'jobs/s':>7} {'p50 s':>7} "
-          f"{'p99 s':>7} {'mesher ms':>9} {'ideal jobs/s':>12} {'efficiency':>10}")
-    report = {"geometry": args.geometry, "engine": args.engine, "jobs": args.jobs,
-              "clients": args.clients, "in_process_mesher_s": in_process, "runs": []}
-    for run in runs:
-        done = len(run.latencies)
-        rate = done / run.wall_s if run.wall_s else 0.0
-        p50 = _percentile(run.latencies, 50) if done else float("nan")
-        p99 = _percentile(run.latencies, 99) if done else float("nan")
-        mesher = statistics.median(run.mesher_s) if done else float("nan")
-        # What the slots could do if a job cost only its in-process meshing time.
-        ideal = min(run.slots, os.cpu_count() or 1) / in_process
-        print(f"{run.slots:>5} {done:>5} {len(run.failures):>4} {run.abandoned:>4} "
-              f"{rate:>7.2f} {p50:>7.3f} {p99:>7.3f} {mesher * 1000:>9.1f} {ideal:>12.1f} "
-              f"{rate / ideal:>10.1%}")
-        for failure in sorted(set(run.failures))[:5]:
-            print(f"      failure: {failure}")
-        report["runs"].append({"slots": run.slots, "done": done, "failed": len(run.failures),
-                               "abandoned": run.abandoned, "wall_s": run.wall_s,
-                               "jobs_per_s": rate, "p50_s": p50, "p99_s": p99,
-                               "median_job_mesher_s": mesher})
-    if len(runs) >= 2 and runs[0].latencies and runs[-1].latencies:
-        first, last = runs[0], runs[-1]
-        speedup = (len(last.latencies) / last.wall_s) / (len(first.latencies) / first.wall_s)
-        print(f"throughput {last.slots} slots / {first.slots} slot(s): {speedup:.2f}x")
-        report["speedup"] = speedup
+            with tempfile.TemporaryDirectory(prefix=f"frod-bench-{backend}-") as folder:
+                stack = ServiceStack(Path(folder), backend, slots=slots)
+                stack.start()
+                try:
+                    phases = []
+                    if args.sequential:
+                        phases.append(_Run(backend, slots, 1))
+                        asyncio.run(_drive(stack.url, body, args.engine, args.sequential,
+                                           args.time_limit, phases[-1]))
+                    phases.append(_Run(backend, slots, args.clients))
+                    asyncio.run(_drive(stack.url, body, args.engine, args.jobs,
+                                       args.time_limit, phases[-1]))
+                finally:
+                    stack.stop()
+            for run in phases:
+                # Unloaded: all of submit-to-downloaded is service overhead but the meshing;
+                # loaded: the time queued behind other jobs is taken out as well.
+                overhead = [lat - in_process - (q if run.clients > 1 else 0.0)
+                            for lat, q in zip(run.latencies, run.queued)]
+                figures = {
+                    "backend": backend, "slots": slots, "clients": run.clients,
+                    "done": run.done, "failed": len(run.failures), "abandoned": run.abandoned,
+                    "wall_s": run.wall_s, "jobs_per_s": run.rate,
+                    "p50_s": percentile(run.latencies, 50), "p99_s": percentile(run.latencies, 99),
+                    "overhead_p50_s": percentile(overhead, 50),
+                    "overhead_p99_s": percentile(overhead, 99),
+                    "slot_s_per_job": slots / run.rate if run.rate else float("nan"),
+                    "median_job_mesher_s": statistics.median(run.mesher_s) if run.done
+                    else float("nan")}
+                report["runs"].append(figures)
+                f = figures
+                lines.append(f"{backend:>8} {slots:>5} {run.clients:>7} {run.done:>5} "
+                             f"{f['failed']:>4} {run.abandoned:>4} {run.rate:>7.2f} "
+                             f"{_ms(f['p50_s']):>8} {_ms(f['p99_s']):>8} "
+                             f"{_ms(f['overhead_p50_s']):>8} {_ms(f['overhead_p99_s']):>8} "
+                             f"{_ms(f['slot_s_per_job']):>11} "
+                             f"{_ms(f['median_job_mesher_s']):>10}")
+                print(lines[-1], flush=True)
+                for failure in sorted(set(run.failures))[:5]:
+                    print(f"      failure: {failure}")
+                failed |= bool(run.failures or run.abandoned)
+            rates[slots] = phases[-1].rate
+        if len(slot_settings) >= 2 and rates[slot_settings[0]]:
+            first, last = slot_settings[0], slot_settings[-1]
+            speedup = rates[last] / rates[first]
+            report.setdefault("speedup", {})[backend] = speedup
+            lines.append(f"{backend}: throughput {last} slots / {first} slot(s): {speedup:.2f}x")
+            print(lines[-1], flush=True)
+    print()
+    print("ms; ovh = submit-to-downloaded minus the in-process mesher time (and, with many "
+          "clients, minus the time queued); slot ms/job = slots / jobs/s")
+    print(header)
+    for line in lines:
+        print(line)
     if args.json:
         args.json.write_text(json.dumps(report, indent=2))
-    return 0 if all(not r.failures and not r.abandoned for r in runs) else 1
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":

@@ -5,6 +5,12 @@ across every process sharing the data folder), starts a process for each, relays
 into the store, and ends it: normally, on cancellation (asked through a pipe, killed if it does
 not stop within :attr:`_Supervisor.cancel_grace_s`), on timeout (killed), or when it dies (the job
 fails with the reason). Jobs whose supervisor died are recovered by the next one to look.
+
+Each job still has a process of its own, used for that job only, but with the fork server the
+process is started ahead: one warm spare per slot waits (meshing a tiny square first, so its
+pages are its own) until a claimed job is handed to it, and a new spare is started once it is
+taken. A job's outcome is recorded as soon as its process reports it; the process is reaped
+(killed after :attr:`_Supervisor.exit_grace_s` if it lingers) without holding the slot.
 """
 
 from __future__ import annotations
@@ -80,6 +86,11 @@ class _Supervisor:
     full_disk_retry_s = 0.5
     #: The default download is written by the job process (in parallel, off the server's GIL).
     ready_formats = ("msh41",)
+    #: How long a job process that has reported its outcome may take to exit before it is
+    #: killed (it is not waited for: the job is recorded at once and the slot reused).
+    exit_grace_s = 1.0
+    #: Pause before starting spares again after one could not be started.
+    spare_retry_s = 5.0
 
     def __init__(self, queue: "EmbeddedJobQueue") -> None:
         self.queue = queue
@@ -102,6 +113,13 @@ class _Supervisor:
         self._last_claim = 0.0
         self._woken = True
         self.warmed_up = False
+        # Warm job processes started ahead, one per slot, each waiting for its job (fork
+        # server only: a spawned spare would pay an interpreter start per server, job or not).
+        self.use_spares = self.settings.job_start_method == "forkserver"
+        self.spares: list[JobProcess] = []
+        self._spare_retry_at = 0.0
+        # Job processes that reported their outcome and are leaving: (process, kill after).
+        self.exiting: list[tuple[JobProcess, float]] = []
 
     # Thread control ---------------------------------------------------------------------------
     def start(self) -> None:
@@ -122,11 +140,15 @@ class _Supervisor:
         self._stop.set()
         self.wake()
         self._thread.join(timeout=10)
-        for job in self.running.values():
-            job.process.kill()
-        for job in self.running.values():
-            job.process.process.join(timeout=2)
-            job.process.close()
+        leftovers = [job.process for job in self.running.values()] + self.spares + \
+            [process for process, _ in self.exiting]
+        for process in leftovers:
+            process.kill()
+        for process in leftovers:
+            process.process.join(timeout=2)
+            process.close()
+        self.spares.clear()
+        self.exiting.clear()
         requeued = self.store.requeue_owned(self.owner)
         if requeued:
             _log.info("returned %d running job(s) to the queue on shutdown", len(requeued))
@@ -144,6 +166,7 @@ class _Supervisor:
                 warm.join(timeout=60)
             except Exception:  # noqa: BLE001 - jobs will start it again and report
                 _log.exception("could not start the job fork server")
+            self._refill_spares()
         self.warmed_up = True
         disk_full = False
         while not self._stop.is_set():
@@ -211,6 +234,57 @@ class _Supervisor:
             self._woken = False
             self._last_claim = now
             self._start_claimed()
+        self._reap(now)
+        self._refill_spares()
+
+    def _reap(self, now: float) -> None:
+        """Join job processes that have left; kill those that outstay :attr:`exit_grace_s`."""
+        leaving = []
+        for process, kill_after in self.exiting:
+            if process.reap(kill=now > kill_after):
+                process.close()
+            else:
+                leaving.append((process, kill_after))
+        self.exiting = leaving
+
+    def _refill_spares(self) -> None:
+        """Keep one warm spare per slot (dead ones are replaced)."""
+        if not self.use_spares or self._stop.is_set() or \
+                time.monotonic() < self._spare_retry_at:
+            return
+        alive = []
+        for spare in self.spares:
+            if spare.process.is_alive():
+                alive.append(spare)
+            else:
+                spare.reap()
+                spare.close()
+        self.spares = alive
+        while len(self.spares) < self.settings.max_concurrent_jobs:
+            try:
+                self.spares.append(JobProcess.spare(self._context))
+            except Exception:  # noqa: BLE001 - jobs then start their own processes
+                _log.exception("could not start a spare job process; trying again in %g s",
+                               self.spare_retry_s)
+                self._spare_retry_at = time.monotonic() + self.spare_retry_s
+                return
+
+    def _new_job_process(self, job_id: str, engine: str) -> JobProcess:
+        """The process of a claimed job: a warm spare if one is ready, else a new one."""
+        options = dict(engine=engine, max_triangles=self.settings.max_triangles,
+                       test_hook=self.settings.test_hook, timeout_s=self.settings.job_timeout_s,
+                       cancel_grace_s=self.cancel_grace_s, ready_formats=self.ready_formats,
+                       memory_mb=self.settings.job_memory_mb)
+        while self.spares:
+            spare = self.spares.pop(0)
+            try:
+                spare.assign(self.queue.job_dir(job_id), **options)
+                return spare
+            except RuntimeError:
+                spare.kill()
+                spare.reap(kill=True)
+                spare.close()
+        return JobProcess(self._context, self.queue.job_dir(job_id), **options)
 
     def _recover(self) -> None:
         self._last_recovery = time.monotonic()
@@ -221,7 +295,9 @@ class _Supervisor:
             _log.warning("job %s was interrupted twice; it failed", job_id)
 
     def _conclude(self, job: _RunningJob) -> None:
-        outcome = job.process.outcome()
+        outcome = job.process.outcome(wait=False)
+        if not job.process.reap() and all(job.process is not p for p, _ in self.exiting):
+            self.exiting.append((job.process, time.monotonic() + self.exit_grace_s))
         result = None
         if outcome.status == "succeeded":
             result = {"summary": outcome.summary, "files": outcome.files}
@@ -237,13 +313,7 @@ class _Supervisor:
                                    lease_s=self.lease_s)
         for job_id, engine, attempt in claimed:
             try:
-                process = JobProcess(self._context, self.queue.job_dir(job_id), engine=engine,
-                                     max_triangles=self.settings.max_triangles,
-                                     test_hook=self.settings.test_hook,
-                                     timeout_s=self.settings.job_timeout_s,
-                                     cancel_grace_s=self.cancel_grace_s,
-                                     ready_formats=self.ready_formats,
-                                     memory_mb=self.settings.job_memory_mb)
+                process = self._new_job_process(job_id, engine)
             except Exception as exc:  # noqa: BLE001 - a job that cannot start fails, not us
                 _log.exception("could not start job %s", job_id)
                 self.store.finish(job_id, "failed", owner=self.owner, attempt=attempt,

@@ -19,9 +19,9 @@ _SQUARE = {"format": "frod.geometry/1",
                        "points": [[0, 0], [1, 0], [1, 1], [0, 1]]}]}
 
 
-def warm_mesher() -> None:
-    """Mesh (and measure) a unit square with every engine; failures are only logged."""
-    for engine in ("frod", "triangle"):
+def warm_mesher(engines: tuple[str, ...] = ("frod", "triangle")) -> None:
+    """Mesh (and measure) a unit square with each engine; failures are only logged."""
+    for engine in engines:
         try:
             run_mesh_job(_SQUARE, engine, None, None)
         except Exception:  # noqa: BLE001 - a warm-up must never stop the process it warms

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from ..problems import problem_body
-from ._runner import job_process_main
+from ._runner import job_process_main, spare_process_main
 
 __all__ = ["JobOutcome", "JobProcess", "describe_exit"]
 
@@ -55,8 +55,9 @@ class JobProcess:
     ----------
     context : multiprocessing context
         How to start the process (``forkserver``, ``spawn`` or ``fork``).
-    job_dir : Path
-        Folder holding ``geometry.json``; the results are written into it.
+    job_dir : Path or None
+        Folder holding ``geometry.json``; the results are written into it. None starts a
+        spare (see :meth:`spare`).
     engine, max_triangles, test_hook
         Passed to :func:`~service.queue._runner.execute_job`.
     timeout_s : float
@@ -69,21 +70,28 @@ class JobProcess:
         Address-space limit of the job process in MiB (0: none).
     """
 
-    def __init__(self, context: Any, job_dir: Path, *, engine: str, max_triangles: int | None,
-                 test_hook: str | None, timeout_s: float, cancel_grace_s: float = 0.3,
+    def __init__(self, context: Any, job_dir: Path | None, *, engine: str = "frod",
+                 max_triangles: int | None = None, test_hook: str | None = None,
+                 timeout_s: float = 0.0, cancel_grace_s: float = 0.3,
                  ready_formats: tuple[str, ...] = (), memory_mb: int = 0) -> None:
         control_r, self._control = context.Pipe(duplex=False)
         self._reports, reports_w = context.Pipe(duplex=False)
-        self.process = context.Process(
-            target=job_process_main, name=f"frod-job-{Path(job_dir).name}", daemon=True,
-            args=(str(job_dir), engine, max_triangles, test_hook, control_r, reports_w,
-                  ready_formats, memory_mb))
+        if job_dir is None:
+            # A spare: started now, given its job later by assign().
+            self.process = context.Process(target=spare_process_main, name="frod-job-spare",
+                                           daemon=True, args=(control_r, reports_w))
+        else:
+            self.process = context.Process(
+                target=job_process_main, name=f"frod-job-{Path(job_dir).name}", daemon=True,
+                args=(str(job_dir), engine, max_triangles, test_hook, control_r, reports_w,
+                      ready_formats, memory_mb))
         self.process.start()
         # Our copies of the child's ends must go, or end-of-file would never be seen.
         control_r.close()
         reports_w.close()
-        self.deadline = time.monotonic() + timeout_s
+        self.assigned = job_dir is not None
         self.timeout_s = timeout_s
+        self.deadline = time.monotonic() + timeout_s
         self.cancel_grace_s = cancel_grace_s
         self._message: tuple[str, dict] | None = None
         self._kill_reason: str | None = None
@@ -91,6 +99,43 @@ class JobProcess:
         self._reports_closed = False
         self.latest_progress: dict[str, Any] = {}
         self._unreported_progress = False
+
+    @classmethod
+    def spare(cls, context: Any) -> "JobProcess":
+        """A job process started ahead of its job (warm, waiting): :meth:`assign` gives it one.
+
+        Starting a process (a fork from the fork server, the child's first page faults) then
+        happens while the slot is still busy with the previous job, not after the next job has
+        been claimed.
+        """
+        return cls(context, None)
+
+    def assign(self, job_dir: Path, *, engine: str, max_triangles: int | None,
+               test_hook: str | None, timeout_s: float, cancel_grace_s: float = 0.3,
+               ready_formats: tuple[str, ...] = (), memory_mb: int = 0) -> None:
+        """Give a spare its job; the time limit runs from now.
+
+        Raises
+        ------
+        RuntimeError
+            The spare is already assigned, or is gone (start a new process instead).
+        """
+        if self.assigned:
+            raise RuntimeError("this job process has a job already")
+        if not self.process.is_alive():
+            raise RuntimeError("the spare job process is gone")
+        try:
+            self._control.send(("job", {"job_dir": str(job_dir), "engine": engine,
+                                        "max_triangles": max_triangles, "test_hook": test_hook,
+                                        "ready_formats": tuple(ready_formats),
+                                        "memory_mb": memory_mb}))
+        except OSError as exc:
+            raise RuntimeError("the spare job process is gone") from exc
+        self.assigned = True
+        self.process.name = f"frod-job-{Path(job_dir).name}"
+        self.timeout_s = timeout_s
+        self.deadline = time.monotonic() + timeout_s
+        self.cancel_grace_s = cancel_grace_s
 
     # What to wait on --------------------------------------------------------------------------
     def waitables(self) -> list[Any]:
@@ -153,14 +198,19 @@ class JobProcess:
         except (OSError, AttributeError, ValueError):
             pass
 
-    def outcome(self) -> JobOutcome:
-        """End the process (if it lingers after reporting) and say how the job ended."""
+    def outcome(self, *, wait: bool = True) -> JobOutcome:
+        """Say how the job ended, and end the process if it lingers after reporting.
+
+        With ``wait=False`` a process that has reported its outcome is not waited for (it is
+        leaving by itself): the caller reaps it later with :meth:`reap`.
+        """
         self.poll()  # a final message may sit in the pipe after the process exited
-        if self.process.is_alive():
-            self.process.join(timeout=1.0)
+        if wait or self._message is None:
             if self.process.is_alive():
-                self.kill()
-        self.process.join(timeout=2.0)
+                self.process.join(timeout=1.0)
+                if self.process.is_alive():
+                    self.kill()
+            self.process.join(timeout=2.0)
         self.close()
         error = summary = files = None
         status = "failed"
@@ -179,6 +229,17 @@ class JobProcess:
                                  title="Job process crashed")
         return JobOutcome(status=status, error=error, summary=summary, files=files,
                           progress=dict(self.latest_progress))
+
+    def reap(self, *, kill: bool = False) -> bool:
+        """Whether the process is gone (joined); with ``kill``, SIGKILL it first if not."""
+        if self.process.is_alive():
+            if not kill:
+                return False
+            self.kill()
+            self.process.join(timeout=2.0)
+        else:
+            self.process.join(timeout=0)
+        return not self.process.is_alive()
 
     def close(self) -> None:
         """Release the pipes."""

@@ -28,7 +28,7 @@ from ._base import is_storage_full, no_room_reason, write_atomically
 from ._results import pack_mesh, unpack_mesh
 
 __all__ = ["GenerateFunction", "execute_job", "job_process_main", "load_test_hook",
-           "mesher_problem", "run_mesh_job", "warm_up"]
+           "mesher_problem", "run_mesh_job", "spare_process_main", "warm_up"]
 
 GenerateFunction = Callable[..., Mesh]
 ProgressCallback = Callable[[Progress], None]
@@ -143,21 +143,32 @@ def execute_job(geometry_doc: dict, engine: str, *, progress_cb: ProgressCallbac
     files : dict of str to bytes
         ``mesh`` (canonical ``.npz``) and ``report`` (JSON) when it succeeded, else empty.
     """
+    status, details, files, _ = _execute(geometry_doc, engine, progress_cb=progress_cb,
+                                         should_cancel=should_cancel,
+                                         max_triangles=max_triangles, test_hook=test_hook)
+    return status, details, files
+
+
+def _execute(geometry_doc: dict, engine: str, *, progress_cb: ProgressCallback | None,
+             should_cancel: Callable[[], bool] | None, max_triangles: int | None,
+             test_hook: str | None = None
+             ) -> tuple[str, dict[str, Any], dict[str, bytes], Mesh | None]:
+    """:func:`execute_job`, and the mesh itself when it succeeded (for the writers)."""
     try:
         mesh, report = run_mesh_job(geometry_doc, engine, progress_cb, should_cancel,
                                     max_triangles=max_triangles,
                                     generate=load_test_hook(test_hook))
     except mesher_core.MeshingCancelled:
-        return "canceled", {}, {}
+        return "canceled", {}, {}, None
     except Exception as exc:  # noqa: BLE001 - every failure becomes a problem document
         if not isinstance(exc, mesher_core.MesherError):
             _log.error("job failed unexpectedly\n%s", traceback.format_exc())
-        return "failed", {"error": mesher_problem(exc)}, {}
+        return "failed", {"error": mesher_problem(exc)}, {}, None
     files = {"mesh": pack_mesh(mesh),
              "report": json.dumps(report, allow_nan=False, default=float).encode("utf-8")}
     summary = {"points": mesh.n_points, "triangles": mesh.n_triangles,
                "mesher_s": report["mesher_s"]}
-    return "succeeded", {"summary": summary}, files
+    return "succeeded", {"summary": summary}, files, mesh
 
 
 def warm_up() -> None:
@@ -197,7 +208,7 @@ def limit_memory(megabytes: int) -> None:
 def job_process_main(job_dir: str, engine: str, max_triangles: int | None,
                      test_hook: str | None, control: Any, reports: Any,
                      ready_formats: tuple[str, ...] = (), memory_mb: int = 0) -> None:
-    """Entry point of an embedded job process.
+    """Entry point of a job process started for one job.
 
     Parameters
     ----------
@@ -214,8 +225,44 @@ def job_process_main(job_dir: str, engine: str, max_triangles: int | None,
     ready_formats : tuple of str
         Download formats to write at once into ``formats/`` (where the server caches them),
         so the most requested one costs the server nothing when it is asked for.
+    memory_mb : int
+        Address-space limit of the process in MiB (0: none).
     """
     logging.basicConfig(stream=sys.stderr, level=logging.INFO)
+    _run_job(job_dir, engine, max_triangles, test_hook, control, reports, ready_formats,
+             memory_mb)
+
+
+def spare_process_main(control: Any, reports: Any) -> None:
+    """Entry point of a spare job process, started before there is a job for it.
+
+    It warms itself up (meshes a tiny square, so that the pages and caches the mesher touches
+    are its own before any job is timed), then waits on ``control`` for
+    ``("job", {job_dir, engine, max_triangles, test_hook, ready_formats, memory_mb})`` and runs
+    that job as :func:`job_process_main` would, on the same pipes. End of file on ``control``
+    (the supervisor is gone, or stopped it) ends the process.
+    """
+    logging.basicConfig(stream=sys.stderr, level=logging.INFO)
+    try:
+        from ._preload import warm_mesher
+
+        warm_mesher(engines=("frod",))
+    except Exception:  # noqa: BLE001 - a spare that cannot warm up still runs its job
+        _log.warning("a spare job process could not warm up", exc_info=True)
+    try:
+        message = control.recv()
+    except (EOFError, OSError):
+        os._exit(_EXIT_ORPHANED)
+    if not (isinstance(message, tuple) and len(message) == 2 and message[0] == "job"):
+        os._exit(0)
+    job = message[1]
+    _run_job(job["job_dir"], job["engine"], job["max_triangles"], job["test_hook"], control,
+             reports, tuple(job["ready_formats"]), job["memory_mb"])
+
+
+def _run_job(job_dir: str, engine: str, max_triangles: int | None, test_hook: str | None,
+             control: Any, reports: Any, ready_formats: tuple[str, ...],
+             memory_mb: int) -> None:
     limit_memory(memory_mb)
     cancel = threading.Event()
 
@@ -239,12 +286,12 @@ def job_process_main(job_dir: str, engine: str, max_triangles: int | None,
 
     folder = Path(job_dir)
     document = json.loads((folder / "geometry.json").read_bytes())
-    status, details, files = execute_job(document, engine, progress_cb=send_progress,
-                                         should_cancel=cancel.is_set,
-                                         max_triangles=max_triangles, test_hook=test_hook)
+    status, details, files, mesh = _execute(document, engine, progress_cb=send_progress,
+                                            should_cancel=cancel.is_set,
+                                            max_triangles=max_triangles, test_hook=test_hook)
     if status == "succeeded":
         try:
-            details["files"] = _store_results(folder, files, ready_formats)
+            details["files"] = _store_results(folder, files, ready_formats, mesh)
         except OSError as exc:
             if not is_storage_full(exc):
                 raise
@@ -254,10 +301,18 @@ def job_process_main(job_dir: str, engine: str, max_triangles: int | None,
                 title="Insufficient storage")}
     reports.send((status, details))
     reports.close()
+    # Done: everything is on disk and reported. Leave at once rather than through the
+    # interpreter's and multiprocessing's shutdown (milliseconds the supervisor would wait).
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(0)
 
 
 def _store_results(folder: Path, files: dict[str, bytes],
-                   ready_formats: tuple[str, ...]) -> dict[str, Any]:
+                   ready_formats: tuple[str, ...], mesh: Mesh | None = None) -> dict[str, Any]:
     """Write a succeeded job's files atomically; their ``{file, sha256, bytes}`` records."""
     records = {}
     for name, data in files.items():
@@ -265,7 +320,8 @@ def _store_results(folder: Path, files: dict[str, bytes],
         checksum = write_atomically(folder / file_name, data)
         records[name] = {"file": file_name, "sha256": checksum, "bytes": len(data)}
     if ready_formats:
-        mesh = unpack_mesh(files["mesh"])
+        if mesh is None:
+            mesh = unpack_mesh(files["mesh"])
         (folder / "formats").mkdir(exist_ok=True)
         for fmt in ready_formats:
             buffer = io.BytesIO()
