@@ -27,6 +27,11 @@ import numpy as np
 
 from ._mesh import Mesh
 
+try:
+    from .io._sort_cy import edge_order as _edge_order
+except ImportError:  # not built: numpy's stable argsort gives the same order
+    _edge_order = None
+
 __all__ = ["cell_quality", "frod_bounds", "neighbour_area_ratios", "quality"]
 
 #: Bin edges of the paper's histograms (figures 13-15).
@@ -48,10 +53,19 @@ def _check_mesh(mesh: Mesh) -> None:
 
 
 def _cell_measures(mesh: Mesh) -> tuple[dict[str, np.ndarray], np.ndarray]:
-    """:func:`cell_quality`'s arrays, and the height of every cell.
+    """:func:`cell_quality`'s arrays, and the height of every cell."""
+    cells, heights, _ = _cell_measures_and_areas(mesh)
+    return cells, heights
+
+
+def _cell_measures_and_areas(mesh: Mesh
+                             ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
+    """:func:`cell_quality`'s arrays, the height of every cell, and ``mesh.areas()``.
 
     Works on contiguous (M,) columns rather than (M, 3) blocks: reductions along a short
     last axis are several times slower in NumPy than element-wise ``minimum``/``maximum``.
+    The signed areas are computed from the same columns with the very operations of
+    :meth:`Mesh.areas` (``x2 - x0`` is ``-(x0 - x2)`` exactly), so they are bit for bit the same.
     """
     triangles = mesh.triangles
     x, y = mesh.points[:, 0], mesh.points[:, 1]
@@ -76,7 +90,9 @@ def _cell_measures(mesh: Mesh) -> tuple[dict[str, np.ndarray], np.ndarray]:
         "max_angle": np.maximum(np.maximum(angles[0], angles[1]), angles[2]),
         "aspect_ratio": aspect,
     }
-    return cells, heights
+    # Mesh.areas(): 0.5 * (d1x * d2y - d1y * d2x) with d1 = p1 - p0 and d2 = p2 - p0.
+    areas = 0.5 * (ex[0] * -ey[2] - ey[0] * -ex[2])
+    return cells, heights, areas
 
 
 def cell_quality(mesh: Mesh) -> dict[str, np.ndarray]:
@@ -110,7 +126,11 @@ def _neighbour_pairs(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
     edges = triangles[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
     low, high = np.minimum(edges[:, 0], edges[:, 1]), np.maximum(edges[:, 0], edges[:, 1])
     keys = low * max(mesh.n_points, 1) + high
-    order = np.argsort(keys, kind="stable")
+    if _edge_order is not None and len(keys):
+        order = _edge_order(low.astype(np.int64, copy=False), high.astype(np.int64, copy=False),
+                            max(mesh.n_points, 1))
+    else:
+        order = np.argsort(keys, kind="stable")
     shared = keys[order[1:]] == keys[order[:-1]]
     return order[:-1][shared] // 3, order[1:][shared] // 3
 
@@ -195,11 +215,16 @@ def _histogram(values: np.ndarray, edges: np.ndarray, *, overflow: bool = False)
     """Counts in ``[edges[i], edges[i+1])``; the last bin is closed unless ``overflow``
     is set, in which case values ``>= edges[-1]`` are counted apart."""
     values = values[~np.isnan(values)]
+    # The edges are evenly spaced and exact in binary (multiples of 5, 2.5 and 0.25), so
+    # NumPy's uniform-bin path (no sort) counts exactly as with the explicit edges.
+    bins, span = len(edges) - 1, (float(edges[0]), float(edges[-1]))
+    if not np.array_equal(np.linspace(span[0], span[1], bins + 1), edges):
+        bins, span = edges, None  # uneven edges: count against them explicitly
     if overflow:
-        counts, _ = np.histogram(values[values < edges[-1]], bins=edges)
+        counts, _ = np.histogram(values[values < edges[-1]], bins=bins, range=span)
         extra = {"overflow": int(np.count_nonzero(values >= edges[-1]))}
     else:
-        counts, _ = np.histogram(values, bins=edges)
+        counts, _ = np.histogram(values, bins=bins, range=span)
         extra = {}
     return {"bin_edges": edges.tolist(), "counts": counts.tolist(), **extra}
 
@@ -352,8 +377,7 @@ def quality(mesh: Mesh, tolerance: float = 0.6) -> dict:
     """
     _check_mesh(mesh)
     bounds = frod_bounds(tolerance)  # validates the tolerance before any work
-    cells, heights = _cell_measures(mesh)
-    areas = mesh.areas()
+    cells, heights, areas = _cell_measures_and_areas(mesh)
     first, second = _neighbour_pairs(mesh)
     ratios = _area_ratios(areas, first, second)
     max_angle, min_angle, aspect = cells["max_angle"], cells["min_angle"], cells["aspect_ratio"]
