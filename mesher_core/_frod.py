@@ -14,7 +14,7 @@ from ._initial import initial_triangulation
 from ._mesh import Mesh
 from .background import build_background
 from .frontal import FrontalRows
-from .frontal import MAX_CLOSING_ROWS
+from .frontal import CLOSE_ANGLE, MAX_CLOSING_ROWS, relieve_obtuse_cells
 from .wedges import build_wedges
 
 __all__ = ["frod_mesh", "MAX_ROWS"]
@@ -172,6 +172,8 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
         # which gives up the reopened wedges around it.
         close()
         lap("closing rows")
+    relieved = relieve_obtuse_cells(tri, n_before_rows, CLOSE_ANGLE)
+    lap("relief")
     smoothed = smooth_isotropic_nodes(tri, n_before_rows, smoothing_sweeps)
     if smoothing_sweeps:
         lap("smoothing")
@@ -196,6 +198,7 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
               "nodes_inserted": rows.nodes, "discarded": rows.discarded, "merged": rows.merged,
               "splits": rows.splits, "insert_failures": rows.failed,
               "closing_rows": rows.closing_rows, "smoothing_moves": smoothed,
+              "relief_moves": relieved,
               "repair_nodes": background.repair_nodes,
               "unrepaired_liaisons": background.unrepaired,
               "stage_seconds": stage_seconds,

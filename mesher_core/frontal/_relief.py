@@ -1,0 +1,118 @@
+"""Last resort for the few obtuse cells that closing rows cannot refine.
+
+A closing row refines a cell above the closing angle by its circumcentre. That fails where the
+circumcentre lies across a boundary face or inside a protected wedge: a cell whose long edge is
+a boundary face (a blunt trailing edge, a wake face much longer than the spacing beside it), or
+one squeezed against a layer's edge. No node may be added on a boundary, so what can change is
+the obtuse corner itself: when it is a free isotropic node, it is moved to whichever of a few
+positions (its neighbours' centroid, or the long edge's perpendicular bisector at a few
+heights) leaves the least excess over the limit in the cells around it. The kernel re-triangulates each move and
+refuses moves out of the fluid, onto a constraint or into a protected cell.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["relieve_obtuse_cells", "MIN_ANGLE_KEPT", "RELIEF_HEIGHTS"]
+
+#: Trial heights of the obtuse corner above its long edge's midpoint, in edge lengths: the
+#: apex angles are about 120, 96, 80 and 60 degrees.
+RELIEF_HEIGHTS = (0.29, 0.45, 0.6, 0.87)
+#: A move may not make an angle around it smaller than this (degrees), unless one already was.
+MIN_ANGLE_KEPT = 20.0
+
+
+def _max_angles(points: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Largest angle (degrees) of each triangle and the local index of its vertex."""
+    p = points[triangles]
+    angles = np.empty((len(triangles), 3))
+    for k in range(3):
+        u = p[:, (k + 1) % 3] - p[:, k]
+        w = p[:, (k + 2) % 3] - p[:, k]
+        cos = (u * w).sum(axis=1) / np.sqrt((u * u).sum(axis=1) * (w * w).sum(axis=1))
+        angles[:, k] = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    return angles.max(axis=1), angles.argmax(axis=1)
+
+
+def _fan(tri, v: int) -> np.ndarray:
+    ring = tri.vertex_neighbours(v)
+    if len(ring) < 3 or (ring < 0).any():
+        return np.empty((0, 3), dtype=np.int64)
+    return np.column_stack([np.full(len(ring), v), ring, np.roll(ring, -1)])
+
+
+def _region_angles(tri, points: np.ndarray, vertices, limit: float) -> tuple[float, float]:
+    """Excess and smallest angle over the triangles around ``vertices``.
+
+    The excess is the sum of squares of the degrees by which each triangle's largest angle
+    exceeds ``limit``. A move re-triangulates the moved node's old and new stars, so the
+    region to judge is every triangle touching the node or one of its neighbours.
+    """
+    fans = [_fan(tri, int(u)) for u in vertices]
+    fans = [f for f in fans if len(f)]
+    if not fans:
+        return np.inf, 0.0
+    # sorted corners name each triangle once; angles do not need the orientation
+    cells = np.unique(np.sort(np.concatenate(fans), axis=1), axis=0)
+    p = points[cells]
+    angles = np.empty((len(cells), 3))
+    for k in range(3):
+        u = p[:, (k + 1) % 3] - p[:, k]
+        w = p[:, (k + 2) % 3] - p[:, k]
+        cos = (u * w).sum(axis=1) / np.sqrt((u * u).sum(axis=1) * (w * w).sum(axis=1))
+        angles[:, k] = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    excess = np.maximum(angles.max(axis=1) - limit, 0.0)
+    return float((excess * excess).sum()), float(angles.min())
+
+
+def relieve_obtuse_cells(tri, first_free: int, limit: float) -> int:
+    """Move the free obtuse corners of cells above ``limit`` degrees; returns the moves made.
+
+    ``first_free`` is the first vertex id the isotropic rows inserted: lower ids (boundary and
+    wedge nodes) never move.
+    """
+    triangles = tri.triangles()
+    if len(triangles) == 0:
+        return 0
+    points = tri.points()
+    largest, corner = _max_angles(points, triangles)
+    obtuse = np.flatnonzero(largest > limit)
+    moved = 0
+    for t in obtuse[np.argsort(-largest[obtuse])]:
+        v = int(triangles[t, corner[t]])
+        if v < first_free:
+            continue
+        a = int(triangles[t, (corner[t] + 1) % 3])
+        b = int(triangles[t, (corner[t] + 2) % 3])
+        ring = tri.vertex_neighbours(v)
+        if len(ring) < 3 or (ring < 0).any():
+            continue
+        region = np.append(ring, v)
+        before, before_min = _region_angles(tri, points, region, limit)
+        if before == 0.0:
+            continue              # an earlier move already relieved this corner
+        home = points[v].copy()
+        edge = points[b] - points[a]
+        length = float(np.hypot(*edge))
+        # the obtuse corner is to the left of a -> b (triangles are counter-clockwise)
+        normal = np.array([-edge[1], edge[0]]) / length
+        middle = 0.5 * (points[a] + points[b])
+        trials = [middle + h * length * normal for h in RELIEF_HEIGHTS]
+        trials.append(points[ring].mean(axis=0))
+        best, best_at = before, None
+        for x, y in trials:
+            if not tri.move_point(v, float(x), float(y)):
+                continue
+            points[v] = (x, y)
+            after, after_min = _region_angles(
+                tri, points, np.union1d(region, tri.vertex_neighbours(v)), limit)
+            if after < best and after_min >= min(before_min, MIN_ANGLE_KEPT):
+                best, best_at = after, (x, y)
+            if not tri.move_point(v, float(home[0]), float(home[1])):
+                raise RuntimeError(f"node {v} could not go back to where it was")
+            points[v] = home
+        if best_at is not None and tri.move_point(v, float(best_at[0]), float(best_at[1])):
+            points[v] = best_at
+            moved += 1
+    return moved

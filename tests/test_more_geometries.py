@@ -1,0 +1,102 @@
+"""Geometries beyond the shared set, made here: the mesher must not be tuned to the examples.
+
+Blunt bodies (a cylinder, a square), bodies closer than twice the layer thickness, a cambered
+aerofoil with an open (blunt) trailing edge, a two-element high-lift pair with a narrow gap and
+a nested island, each isotropic and stretched: every mesh conforms and no cell is worse than
+the largest angles asked of the shared stretched cases.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import mesher_core as mc
+from test_frod import assert_conforming
+
+
+def circle(cx: float, cy: float, r: float, n: int) -> list[list[float]]:
+    t = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
+    return np.column_stack([cx + r * np.cos(t), cy + r * np.sin(t)]).tolist()
+
+
+def square(cx: float, cy: float, half: float, per_side: int) -> list[list[float]]:
+    s = np.linspace(-half, half, per_side, endpoint=False)
+    sides = [np.column_stack([s, np.full_like(s, -half)]),
+             np.column_stack([np.full_like(s, half), s]),
+             np.column_stack([-s, np.full_like(s, half)]),
+             np.column_stack([np.full_like(s, -half), -s])]
+    return (np.concatenate(sides) + [cx, cy]).tolist()
+
+
+def naca4(n: int, thickness: float, camber: float = 0.0, chord: float = 1.0,
+          at: tuple[float, float] = (0.0, 0.0), angle: float = 0.0) -> list[list[float]]:
+    """A NACA 4-digit section with its open (blunt) trailing edge, cosine-clustered."""
+    x = 0.5 * (1.0 - np.cos(np.linspace(0.0, np.pi, n)))
+    yt = 5 * thickness * (0.2969 * np.sqrt(x) - 0.1260 * x - 0.3516 * x**2 + 0.2843 * x**3
+                          - 0.1036 * x**4)
+    p = 0.4
+    yc = (np.where(x < p, camber / p**2 * (2 * p * x - x**2),
+                   camber / (1 - p)**2 * ((1 - 2 * p) + 2 * p * x - x**2)) if camber else 0 * x)
+    upper = np.column_stack([x, yc + yt])[::-1]
+    lower = np.column_stack([x, yc - yt])[1:-1]
+    c, s = math.cos(angle), math.sin(angle)
+    pts = np.concatenate([upper, lower]) * chord @ np.array([[c, -s], [s, c]]).T + at
+    return pts.tolist()
+
+
+def far(points) -> dict:
+    return {"name": "farfield", "kind": "farfield", "points": points}
+
+
+def wall(name: str, points) -> dict:
+    return {"name": name, "kind": "wall", "points": points}
+
+
+CASES = {
+    "cylinder": {"curves": [far(circle(0, 0, 15, 80)), wall("cylinder", circle(0, 0, 0.5, 160))],
+                 "layers": {"thickness": 0.1, "max_aspect_ratio": 100}},
+    "square": {"curves": [far(circle(0, 0, 15, 80)), wall("box", square(0, 0, 0.5, 40))],
+               "layers": {"thickness": 0.05, "max_aspect_ratio": 200}},
+    "touching-cylinders": {"curves": [far(circle(0, 0, 15, 80)),
+                                      wall("left", circle(-0.52, 0, 0.5, 160)),
+                                      wall("right", circle(0.52, 0, 0.5, 160))],
+                           "layers": {"thickness": 0.1, "max_aspect_ratio": 50}},
+    "naca4412": {"curves": [far(circle(0.5, 0, 20, 100)),
+                            wall("wing", naca4(200, 0.12, camber=0.04, angle=-0.1))],
+                 "layers": {"thickness": 0.05, "max_aspect_ratio": 500}},
+    "main-and-flap": {"curves": [far(circle(0.5, 0, 20, 100)), wall("main", naca4(200, 0.12)),
+                                 wall("flap", naca4(100, 0.08, chord=0.3, at=(0.98, -0.05),
+                                                    angle=-0.35))],
+                      "layers": {"thickness": 0.03, "max_aspect_ratio": 100},
+                      "disconnect": [["main", "flap"]]},
+    "island-in-a-ring": {"curves": [far(circle(0, 0, 10, 120)), wall("ring", circle(0, 0, 3, 200)),
+                                    wall("island", circle(0, 0, 1, 100))],
+                         "layers": {"thickness": 0.1, "max_aspect_ratio": 20}},
+}
+
+
+@pytest.fixture(scope="module", params=sorted(CASES))
+def case(request):
+    document = dict(CASES[request.param], format="frod.geometry/1")
+    return request.param, document
+
+
+@pytest.mark.parametrize("stretched", [False, True], ids=["euler", "ns"])
+def test_meshes_conform_and_keep_their_angles(case, stretched):
+    name, document = case
+    if not stretched:
+        document = {k: v for k, v in document.items() if k != "layers"}
+    geometry = mc.load_geometry(document)
+    mesh = mc.generate(geometry)
+    assert_conforming(mesh, geometry)
+    cells = mc.cell_quality(mesh)
+    assert cells["max_angle"].max() <= 140.0, name
+    if stretched:
+        assert (mesh.cell_data["layer"] >= 0).any()
+    else:
+        assert cells["min_angle"].min() >= 10.0, name
+        certificate = mc.quality(mesh, geometry.tolerance)["certificate"]
+        assert certificate["gamma_holds"], certificate["gamma_violations"]
