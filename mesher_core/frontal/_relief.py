@@ -110,7 +110,11 @@ def relieve_obtuse_cells(tri, first_free: int, limit: float) -> int:
             if after < best and after_min >= min(before_min, MIN_ANGLE_KEPT):
                 best, best_at = after, (x, y)
             if not tri.move_point(v, float(home[0]), float(home[1])):
-                raise RuntimeError(f"node {v} could not go back to where it was")
+                # The kernel would not take the node back (its new fan is not removable,
+                # e.g. it touches the hull): it stays at this valid place.
+                best_at = None
+                moved += 1
+                break
             points[v] = home
         if best_at is not None and tri.move_point(v, float(best_at[0]), float(best_at[1])):
             points[v] = best_at
