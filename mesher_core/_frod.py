@@ -172,7 +172,7 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
         # which gives up the reopened wedges around it.
         close()
         lap("closing rows")
-    relieved = relieve_obtuse_cells(tri, n_before_rows, CLOSE_ANGLE)
+    relieved = relieve_obtuse_cells(tri, rows.obtuse_triangles(), n_before_rows, CLOSE_ANGLE)
     lap("relief")
     smoothed = smooth_isotropic_nodes(tri, n_before_rows, smoothing_sweeps)
     if smoothing_sweeps:

@@ -66,15 +66,17 @@ def _region_angles(tri, points: np.ndarray, vertices, limit: float) -> tuple[flo
     return float((excess * excess).sum()), float(angles.min())
 
 
-def relieve_obtuse_cells(tri, first_free: int, limit: float) -> int:
-    """Move the free obtuse corners of cells above ``limit`` degrees; returns the moves made.
+def relieve_obtuse_cells(tri, slots, first_free: int, limit: float) -> int:
+    """Move the free obtuse corners of the triangle ``slots`` above ``limit`` degrees (from
+    ``FrontalRows.obtuse_triangles``); returns the moves made.
 
     ``first_free`` is the first vertex id the isotropic rows inserted: lower ids (boundary and
     wedge nodes) never move.
     """
-    triangles = tri.triangles()
-    if len(triangles) == 0:
+    if len(slots) == 0:
         return 0
+    # the slots' corners now: a move re-triangulates around it, so slots are not kept
+    triangles = tri.slot_vertices(slots)
     points = tri.points()
     largest, corner = _max_angles(points, triangles)
     obtuse = np.flatnonzero(largest > limit)

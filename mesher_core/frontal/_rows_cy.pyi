@@ -1,3 +1,5 @@
+import numpy as np
+from numpy.typing import NDArray
 from typing import Sequence
 
 from mesher_core.background._spacing_cy import SpacingField
@@ -25,3 +27,4 @@ class FrontalRows:
     def __init__(self, tri: Triangulation, spacing: SpacingField, tolerance: float,
                  frontal_curves: Sequence[bool]) -> None: ...
     def row(self, closing: bool = ..., rescan: bool = ...) -> int: ...
+    def obtuse_triangles(self) -> NDArray[np.int64]: ...

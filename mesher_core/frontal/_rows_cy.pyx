@@ -718,6 +718,29 @@ cdef class FrontalRows:
         self.n_retry = 0
         return 0
 
+    def obtuse_triangles(self):
+        """Slots of the fluid, unprotected triangles whose largest angle exceeds the closing
+        angle: what the closing rows could not refine."""
+        cdef int t, k, a, b, c
+        cdef double ux, uy, vx, vy
+        found = []
+        for t in range(self.tri.nt):
+            if not self.fluid(t) or (self.tri.tf[t] & T_PROTECTED):
+                continue
+            for k in range(3):
+                a = self.tri.tv[3 * t + k]
+                b = self.tri.tv[3 * t + nxt(k)]
+                c = self.tri.tv[3 * t + prv(k)]
+                ux = self.tri.xy[2 * b] - self.tri.xy[2 * a]
+                uy = self.tri.xy[2 * b + 1] - self.tri.xy[2 * a + 1]
+                vx = self.tri.xy[2 * c] - self.tri.xy[2 * a]
+                vy = self.tri.xy[2 * c + 1] - self.tri.xy[2 * a + 1]
+                if (ux * vx + uy * vy) < self.cos_gamma * sqrt((ux * ux + uy * uy)
+                                                               * (vx * vx + vy * vy)):
+                    found.append(t)
+                    break
+        return np.array(found, dtype=np.int64)
+
     def row(self, bint closing=False, bint rescan=False):
         """Run one frontal row; returns the number of nodes inserted.
 
