@@ -9,8 +9,11 @@ The property: loading returns a :class:`~mesher_core.Geometry` or raises
 hang (libFuzzer's ``-timeout``) or runaway memory (``-rss_limit_mb``) is a finding, and libFuzzer
 writes its input as an artifact. Keep it under ``tests/fuzz/regressions/loader-*`` and the test
 suite replays it. A loaded geometry must also survive ``to_dict`` and reload to the same loops.
-Python code of ``mesher_core`` is coverage-instrumented; the Cython kernels run uninstrumented
-(that would need a clang build with ``-fsanitize=fuzzer-no-link``).
+Python code of ``mesher_core`` is coverage-instrumented by atheris; ``make fuzz-atheris`` also
+runs a clang build of the Cython kernels with libFuzzer's edge counters, AddressSanitizer and
+UBSan (``-fsanitize=address,undefined,fuzzer-no-link``, imported through ``PYTHONPATH`` with
+atheris's ``asan_with_fuzzer.so`` preloaded), so the crossing sweep's branches guide the fuzzer
+and a memory error or undefined behaviour in it is a finding too.
 """
 
 from __future__ import annotations

@@ -11,7 +11,9 @@ The property: a document the loader accepts meshes into a conforming mesh (the c
 triangles; any other exception (``TriangulationError`` included: it means the kernel failed on
 valid input), a crash, a hang or runaway memory is a finding. Before re-raising, the decoded
 document is written to ``tests/fuzz/regressions/mesher-<sha1>.json`` so that the test suite
-replays it as a plain geometry.
+replays it as a plain geometry. ``make fuzz-atheris`` runs it on the clang build of the Cython
+kernels (edge counters, AddressSanitizer, UBSan; see ``fuzz_loader.py``), so the CDT kernel's,
+the spacing walk's and the frontal rows' branches guide the fuzzer as well.
 """
 
 from __future__ import annotations
