@@ -1,6 +1,6 @@
 """Geometries beyond the shared set, made here: the mesher must not be tuned to the examples.
 
-Blunt bodies (a cylinder, a square), bodies closer than twice the layer thickness, a cambered
+Blunt bodies (a cylinder, one with a wake whose faces are four times its wall's, a square), bodies closer than twice the layer thickness, a cambered
 aerofoil with an open (blunt) trailing edge, a two-element high-lift pair with a narrow gap and
 a nested island, each isotropic and stretched: every mesh conforms and no cell is worse than
 the largest angles asked of the shared stretched cases.
@@ -58,6 +58,11 @@ def wall(name: str, points) -> dict:
 CASES = {
     "cylinder": {"curves": [far(circle(0, 0, 15, 80)), wall("cylinder", circle(0, 0, 0.5, 160))],
                  "layers": {"thickness": 0.1, "max_aspect_ratio": 100}},
+    "cylinder-with-wake": {"curves": [far(circle(0, 0, 15, 80)),
+                                      wall("cylinder", circle(0, 0, 0.5, 160)),
+                                      {"name": "wake", "kind": "wake",
+                                       "points": [[0.5 + x, 0.0] for x in np.linspace(0, 3, 40)]}],
+                           "layers": {"thickness": 0.05, "max_aspect_ratio": 100}},
     "square": {"curves": [far(circle(0, 0, 15, 80)), wall("box", square(0, 0, 0.5, 40))],
                "layers": {"thickness": 0.05, "max_aspect_ratio": 200}},
     "touching-cylinders": {"curves": [far(circle(0, 0, 15, 80)),

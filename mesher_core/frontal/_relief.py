@@ -42,19 +42,7 @@ def _fan(tri, v: int) -> np.ndarray:
     return np.column_stack([np.full(len(ring), v), ring, np.roll(ring, -1)])
 
 
-def _region_angles(tri, points: np.ndarray, vertices, limit: float) -> tuple[float, float]:
-    """Excess and smallest angle over the triangles around ``vertices``.
-
-    The excess is the sum of squares of the degrees by which each triangle's largest angle
-    exceeds ``limit``. A move re-triangulates the moved node's old and new stars, so the
-    region to judge is every triangle touching the node or one of its neighbours.
-    """
-    fans = [_fan(tri, int(u)) for u in vertices]
-    fans = [f for f in fans if len(f)]
-    if not fans:
-        return np.inf, 0.0
-    # sorted corners name each triangle once; angles do not need the orientation
-    cells = np.unique(np.sort(np.concatenate(fans), axis=1), axis=0)
+def _angles(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
     p = points[cells]
     angles = np.empty((len(cells), 3))
     for k in range(3):
@@ -62,8 +50,27 @@ def _region_angles(tri, points: np.ndarray, vertices, limit: float) -> tuple[flo
         w = p[:, (k + 2) % 3] - p[:, k]
         cos = (u * w).sum(axis=1) / np.sqrt((u * u).sum(axis=1) * (w * w).sum(axis=1))
         angles[:, k] = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
-    excess = np.maximum(angles.max(axis=1) - limit, 0.0)
-    return float((excess * excess).sum()), float(angles.min())
+    return angles
+
+
+def _judge(tri, points: np.ndarray, v: int, vertices, limit: float) -> tuple[float, float]:
+    """Excess over the triangles around ``vertices``, and the smallest angle around ``v``.
+
+    The excess is the sum of squares of the degrees by which each triangle's largest angle
+    exceeds ``limit``. A move re-triangulates the moved node's old and new stars, so the
+    region to judge is every triangle touching the node or one of its neighbours; the
+    smallest angle is that of the node's own star (a stretched layer nearby has small angles
+    by design).
+    """
+    fans = [_fan(tri, int(u)) for u in vertices]
+    fans = [f for f in fans if len(f)]
+    star = _fan(tri, v)
+    if not fans or not len(star):
+        return np.inf, 0.0
+    # sorted corners name each triangle once; angles do not need the orientation
+    cells = np.unique(np.sort(np.concatenate(fans), axis=1), axis=0)
+    excess = np.maximum(_angles(points, cells).max(axis=1) - limit, 0.0)
+    return float((excess * excess).sum()), float(_angles(points, star).min())
 
 
 def relieve_obtuse_cells(tri, slots, first_free: int, limit: float) -> int:
@@ -82,43 +89,55 @@ def relieve_obtuse_cells(tri, slots, first_free: int, limit: float) -> int:
     obtuse = np.flatnonzero(largest > limit)
     moved = 0
     for t in obtuse[np.argsort(-largest[obtuse])]:
-        v = int(triangles[t, corner[t]])
-        if v < first_free:
-            continue
-        a = int(triangles[t, (corner[t] + 1) % 3])
-        b = int(triangles[t, (corner[t] + 2) % 3])
-        ring = tri.vertex_neighbours(v)
-        if len(ring) < 3 or (ring < 0).any():
-            continue
-        region = np.append(ring, v)
-        before, before_min = _region_angles(tri, points, region, limit)
-        if before == 0.0:
-            continue              # an earlier move already relieved this corner
-        home = points[v].copy()
-        edge = points[b] - points[a]
-        length = float(np.hypot(*edge))
-        # the obtuse corner is to the left of a -> b (triangles are counter-clockwise)
-        normal = np.array([-edge[1], edge[0]]) / length
-        middle = 0.5 * (points[a] + points[b])
-        trials = [middle + h * length * normal for h in RELIEF_HEIGHTS]
-        trials.append(points[ring].mean(axis=0))
-        best, best_at = before, None
-        for x, y in trials:
-            if not tri.move_point(v, float(x), float(y)):
+        # the obtuse corner first; where it cannot move (a boundary or wedge node), the others
+        for k in (corner[t], (corner[t] + 1) % 3, (corner[t] + 2) % 3):
+            v = int(triangles[t, k])
+            if v < first_free:
                 continue
-            points[v] = (x, y)
-            after, after_min = _region_angles(
-                tri, points, np.union1d(region, tri.vertex_neighbours(v)), limit)
-            if after < best and after_min >= min(before_min, MIN_ANGLE_KEPT):
-                best, best_at = after, (x, y)
-            if not tri.move_point(v, float(home[0]), float(home[1])):
-                # The kernel would not take the node back (its new fan is not removable,
-                # e.g. it touches the hull): it stays at this valid place.
-                best_at = None
+            result = _move_to_best(tri, points, v, int(triangles[t, (k + 1) % 3]),
+                                   int(triangles[t, (k + 2) % 3]), limit)
+            if result is not None:
                 moved += 1
-                break
-            points[v] = home
-        if best_at is not None and tri.move_point(v, float(best_at[0]), float(best_at[1])):
-            points[v] = best_at
-            moved += 1
+                if result == 0.0:
+                    break
     return moved
+
+
+def _move_to_best(tri, points: np.ndarray, v: int, a: int, b: int, limit: float):
+    """Move ``v`` (the corner opposite edge a -> b) to its best trial position.
+
+    Returns the excess left around it after a move, or None when it stayed.
+    """
+    ring = tri.vertex_neighbours(v)
+    if len(ring) < 3 or (ring < 0).any():
+        return None
+    region = np.append(ring, v)
+    before, before_min = _judge(tri, points, v, region, limit)
+    if before == 0.0:
+        return None               # an earlier move already relieved this corner
+    home = points[v].copy()
+    edge = points[b] - points[a]
+    length = float(np.hypot(*edge))
+    # the corner is to the left of a -> b (triangles are counter-clockwise)
+    normal = np.array([-edge[1], edge[0]]) / length
+    middle = 0.5 * (points[a] + points[b])
+    trials = [middle + h * length * normal for h in RELIEF_HEIGHTS]
+    trials.append(points[ring].mean(axis=0))
+    best, best_at = before, None
+    for x, y in trials:
+        if not tri.move_point(v, float(x), float(y)):
+            continue
+        points[v] = (x, y)
+        after, after_min = _judge(tri, points, v,
+                                  np.union1d(region, tri.vertex_neighbours(v)), limit)
+        if after < best and after_min >= min(before_min, MIN_ANGLE_KEPT):
+            best, best_at = after, (x, y)
+        if not tri.move_point(v, float(home[0]), float(home[1])):
+            # The kernel would not take the node back (its new fan is not removable, e.g.
+            # it touches the hull): it stays at this valid place.
+            return after
+        points[v] = home
+    if best_at is not None and tri.move_point(v, float(best_at[0]), float(best_at[1])):
+        points[v] = best_at
+        return best
+    return None
