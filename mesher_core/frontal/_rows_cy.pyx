@@ -114,6 +114,9 @@ cdef class FrontalRows:
     cdef int estamp_cap
     # spacing at every mesh vertex, so that goodness needs no background walk
     cdef double* vh
+    # the background triangle holding every mesh vertex (-1 unknown): spacing look-ups near a
+    # vertex start their walk there instead of wherever the last look-up ended
+    cdef int* vbg
     cdef int vh_cap
     # goodness cache per triangle slot, valid while the slot holds the same three vertices
     cdef int* good_key
@@ -124,6 +127,7 @@ cdef class FrontalRows:
     cdef double* ny_
     cdef double* nr_
     cdef int* nhint
+    cdef int* nbg               # the background triangle holding the node
     cdef int* nvertex           # an end of the node's frontal edge: vtri[] of it is always live
     cdef unsigned char* nstate     # 0 alive, 1 merged away, 2 merged into (re-check old nodes)
     cdef int n_new
@@ -162,10 +166,12 @@ cdef class FrontalRows:
         self.estamp = NULL
         self.good_key = NULL
         self.vh = NULL
+        self.vbg = NULL
         self.vh_cap = 0
         self.good_value = NULL
         self.nx_ = self.ny_ = self.nr_ = NULL
         self.nhint = NULL
+        self.nbg = NULL
         self.nvertex = NULL
         self.nstate = NULL
         self.hkey = NULL
@@ -195,6 +201,7 @@ cdef class FrontalRows:
             raise MemoryError()
         for i in range(tri.nv):
             self.vh[i] = -1.0      # looked up when first needed (most wedge nodes never are)
+            self.vbg[i] = -1
         self._seed_all()
 
     cdef int reserve_vh(self, int n) noexcept nogil:
@@ -208,13 +215,17 @@ cdef class FrontalRows:
         if p == NULL:
             return -1
         self.vh = <double*>p
+        p = realloc(self.vbg, cap * sizeof(int))
+        if p == NULL:
+            return -1
+        self.vbg = <int*>p
         self.vh_cap = cap
         return 0
 
     def __dealloc__(self):
         free(self.frontal_curve); free(self.cand); free(self.estamp)
-        free(self.good_key); free(self.good_value); free(self.vh)
-        free(self.nx_); free(self.ny_); free(self.nr_); free(self.nhint); free(self.nstate)
+        free(self.good_key); free(self.good_value); free(self.vh); free(self.vbg)
+        free(self.nx_); free(self.ny_); free(self.nr_); free(self.nhint); free(self.nbg); free(self.nstate)
         free(self.nvertex)
         free(self.hkey); free(self.hhead); free(self.hnext); free(self.hfilled); free(self.inserted)
         free(self.retry)
@@ -247,8 +258,15 @@ cdef class FrontalRows:
 
     cdef inline double node_h(self, int v) noexcept nogil:
         if self.vh[v] < 0.0:
+            self.walk_from(v)
             self.vh[v] = self.spacing.at(self.tri.xy[2 * v], self.tri.xy[2 * v + 1])
+            self.vbg[v] = self.spacing.hint
         return self.vh[v]
+
+    cdef inline void walk_from(self, int v) noexcept nogil:
+        """Start the next spacing look-up at vertex v's background triangle, when known."""
+        if self.vbg[v] >= 0:
+            self.spacing.hint = self.vbg[v]
 
     cdef bint good(self, int t) noexcept nogil:
         """Well shaped and not larger than the local spacing; protected wedges count as good."""
@@ -362,6 +380,7 @@ cdef class FrontalRows:
                 if not (isfinite(cx) and isfinite(cy) and isfinite(R)):
                     self.failed += 1
                     return
+                self.walk_from(b)
                 r = self.a * self.spacing.at(cx, cy)
                 if not (isfinite(r) and r > 0.0) or R < C_CLOSE_MIN * r:
                     return
@@ -388,6 +407,7 @@ cdef class FrontalRows:
         my = 0.5 * (ay + by)
         nx = -dy / l
         ny = dx / l
+        self.walk_from(A)
         hm = self.spacing.at(mx, my)
         if not self.hard_edge(t, i) and l > C_SPLIT * hm:
             self.splits += 1
@@ -617,10 +637,12 @@ cdef class FrontalRows:
         self.ny_ = <double*>realloc(self.ny_, cap * sizeof(double))
         self.nr_ = <double*>realloc(self.nr_, cap * sizeof(double))
         self.nhint = <int*>realloc(self.nhint, cap * sizeof(int))
+        self.nbg = <int*>realloc(self.nbg, cap * sizeof(int))
         self.nvertex = <int*>realloc(self.nvertex, cap * sizeof(int))
         self.nstate = <unsigned char*>realloc(self.nstate, cap)
         self.hnext = <int*>realloc(self.hnext, cap * sizeof(int))
-        if (self.nx_ == NULL or self.ny_ == NULL or self.nr_ == NULL or self.nhint == NULL or self.nvertex == NULL
+        if (self.nx_ == NULL or self.ny_ == NULL or self.nr_ == NULL or self.nhint == NULL or self.nbg == NULL
+                or self.nvertex == NULL
                 or self.nstate == NULL or self.hnext == NULL):
             return -1
         self.new_cap = cap
@@ -670,6 +692,7 @@ cdef class FrontalRows:
         self.ny_[q] = py
         self.nr_[q] = r
         self.nhint[q] = where
+        self.nbg[q] = self.spacing.hint       # left by the look-up of h at P
         self.nvertex[q] = A
         self.nstate[q] = 0
         if self.grid_add(q) != 0:
@@ -798,9 +821,13 @@ cdef class FrontalRows:
                             if self.reserve_vh(v + 1) != 0:
                                 status = -1
                                 break
+                            self.vbg[v] = self.nbg[k]
                             # a closing node's test radius may be capped below a h
-                            self.vh[v] = (self.spacing.at(self.nx_[k], self.ny_[k])
-                                          if self.closing else self.nr_[k] / self.a)
+                            if self.closing:
+                                self.walk_from(v)
+                                self.vh[v] = self.spacing.at(self.nx_[k], self.ny_[k])
+                            else:
+                                self.vh[v] = self.nr_[k] / self.a
                             self.inserted[self.n_inserted] = v
                             self.n_inserted += 1
                         elif v == INSERT_NO_MEMORY:
