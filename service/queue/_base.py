@@ -208,9 +208,11 @@ def fingerprint_request(document: Mapping[str, Any], engine: str) -> str:
     return hashlib.sha256(canonical.encode("utf-8")).hexdigest()
 
 
-def write_atomically(path: Path, data: bytes) -> str:
+def write_atomically(path: Path, data: bytes, *, durable: bool = True) -> str:
     """Write ``data`` to ``path`` so readers see the old file or the new one, never a part.
 
+    ``durable=False`` skips the fsync: for files that can be made again from durable ones (a
+    power failure may then leave them empty or damaged, which their checksum tells).
     Returns the SHA-256 of ``data``.
     """
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -219,7 +221,8 @@ def write_atomically(path: Path, data: bytes) -> str:
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)
             handle.flush()
-            os.fsync(handle.fileno())
+            if durable:
+                os.fsync(handle.fileno())
         os.replace(tmp, path)
     except BaseException:
         try:
@@ -427,17 +430,17 @@ class JobQueue(abc.ABC):
         if job.status != "succeeded" or not job.result:
             raise JobNotFinished(job.status)
         target = self._cache_dir(job.id) / f"mesh.{fmt}"
+        checksum_file = target.with_name(target.name + ".sha256")
         written_by_job = job.result["files"].get(f"format:{fmt}")
         if written_by_job is not None:
-            # The job process wrote this format itself: it is a stored result like the others.
+            # The job process wrote this format itself (without waiting for the disk: it can be
+            # made again from the stored mesh). Served if it matches the checksum the job
+            # recorded; otherwise it is written again from the verified mesh, as a cached one.
             try:
-                intact = _sha256_of(target) == written_by_job["sha256"]
+                if _sha256_of(target) == written_by_job["sha256"]:
+                    return target
             except FileNotFoundError:
-                intact = False
-            if not intact:
-                raise ResultCorrupted(f"the stored {fmt} mesh of job {job.id} fails its checksum")
-            return target
-        checksum_file = target.with_name(target.name + ".sha256")
+                pass
         if _matches_checksum_file(target, checksum_file):
             return target
         # One conversion at a time: they are CPU bound, and two requests for the same file

@@ -269,22 +269,36 @@ class _Supervisor:
                 self._spare_retry_at = time.monotonic() + self.spare_retry_s
                 return
 
+    #: Geometries up to this size travel to a spare in its job message (a pipe holds them
+    #: without blocking); larger ones, and jobs in new processes, read ``geometry.json``.
+    inline_geometry_bytes = 32 * 1024
+
     def _new_job_process(self, job_id: str, engine: str) -> JobProcess:
         """The process of a claimed job: a warm spare if one is ready, else a new one."""
         options = dict(engine=engine, max_triangles=self.settings.max_triangles,
                        test_hook=self.settings.test_hook, timeout_s=self.settings.job_timeout_s,
                        cancel_grace_s=self.cancel_grace_s, ready_formats=self.ready_formats,
                        memory_mb=self.settings.job_memory_mb)
+        folder = self.queue.job_dir(job_id)
+        geometry = self.store.geometry(job_id)  # None: submitted with geometry.json only
+        inline = geometry is not None and len(geometry) <= self.inline_geometry_bytes
+        written = False
+        if geometry is not None and not (inline and self.spares):
+            # Made again from the store whenever the job starts: it needs no fsync.
+            write_atomically(folder / "geometry.json", geometry, durable=False)
+            written = True
         while self.spares:
             spare = self.spares.pop(0)
             try:
-                spare.assign(self.queue.job_dir(job_id), **options)
+                spare.assign(folder, geometry=geometry if inline else None, **options)
                 return spare
             except RuntimeError:
                 spare.kill()
                 spare.reap(kill=True)
                 spare.close()
-        return JobProcess(self._context, self.queue.job_dir(job_id), **options)
+        if geometry is not None and not written:
+            write_atomically(folder / "geometry.json", geometry, durable=False)
+        return JobProcess(self._context, folder, **options)
 
     def _recover(self) -> None:
         self._last_recovery = time.monotonic()
@@ -369,11 +383,13 @@ class EmbeddedJobQueue(JobQueue):
         job_id = new_job_id()
         folder = self.job_dir(job_id)
         try:
-            write_atomically(folder / "geometry.json",
-                             json.dumps(document, allow_nan=False).encode("utf-8"))
+            # The geometry goes into the job store with the job: one commit (one fsync) makes
+            # the submission durable. The job process gets it from the supervisor.
             job = self.store.insert(job_id=job_id, principal=principal, engine=engine,
                                     fingerprint=fingerprint, idempotency_key=idempotency_key,
-                                    max_active=self.settings.max_active_jobs_per_key)
+                                    max_active=self.settings.max_active_jobs_per_key,
+                                    geometry=json.dumps(document, allow_nan=False)
+                                    .encode("utf-8"))
         except BaseException as exc:
             # Nothing of a refused submission stays behind (its folder would never be freed).
             shutil.rmtree(folder, ignore_errors=True)

@@ -112,8 +112,12 @@ class JobProcess:
 
     def assign(self, job_dir: Path, *, engine: str, max_triangles: int | None,
                test_hook: str | None, timeout_s: float, cancel_grace_s: float = 0.3,
-               ready_formats: tuple[str, ...] = (), memory_mb: int = 0) -> None:
+               ready_formats: tuple[str, ...] = (), memory_mb: int = 0,
+               geometry: bytes | None = None) -> None:
         """Give a spare its job; the time limit runs from now.
+
+        ``geometry`` is the document's JSON, sent with the job; without it the process reads
+        ``geometry.json`` in ``job_dir``.
 
         Raises
         ------
@@ -128,7 +132,7 @@ class JobProcess:
             self._control.send(("job", {"job_dir": str(job_dir), "engine": engine,
                                         "max_triangles": max_triangles, "test_hook": test_hook,
                                         "ready_formats": tuple(ready_formats),
-                                        "memory_mb": memory_mb}))
+                                        "memory_mb": memory_mb, "geometry": geometry}))
         except OSError as exc:
             raise RuntimeError("the spare job process is gone") from exc
         self.assigned = True

@@ -238,7 +238,8 @@ def spare_process_main(control: Any, reports: Any) -> None:
 
     It warms itself up (meshes a tiny square, so that the pages and caches the mesher touches
     are its own before any job is timed), then waits on ``control`` for
-    ``("job", {job_dir, engine, max_triangles, test_hook, ready_formats, memory_mb})`` and runs
+    ``("job", {job_dir, engine, max_triangles, test_hook, ready_formats, memory_mb, geometry})``
+    (``geometry``: the document's JSON, or None to read ``geometry.json``) and runs
     that job as :func:`job_process_main` would, on the same pipes. End of file on ``control``
     (the supervisor is gone, or stopped it) ends the process.
     """
@@ -257,12 +258,12 @@ def spare_process_main(control: Any, reports: Any) -> None:
         os._exit(0)
     job = message[1]
     _run_job(job["job_dir"], job["engine"], job["max_triangles"], job["test_hook"], control,
-             reports, tuple(job["ready_formats"]), job["memory_mb"])
+             reports, tuple(job["ready_formats"]), job["memory_mb"], job.get("geometry"))
 
 
 def _run_job(job_dir: str, engine: str, max_triangles: int | None, test_hook: str | None,
              control: Any, reports: Any, ready_formats: tuple[str, ...],
-             memory_mb: int) -> None:
+             memory_mb: int, geometry: bytes | None = None) -> None:
     limit_memory(memory_mb)
     cancel = threading.Event()
 
@@ -285,7 +286,8 @@ def _run_job(job_dir: str, engine: str, max_triangles: int | None, test_hook: st
                                        "triangles": int(progress.triangles)}))
 
     folder = Path(job_dir)
-    document = json.loads((folder / "geometry.json").read_bytes())
+    document = json.loads(geometry if geometry is not None
+                          else (folder / "geometry.json").read_bytes())
     status, details, files, mesh = _execute(document, engine, progress_cb=send_progress,
                                             should_cancel=cancel.is_set,
                                             max_triangles=max_triangles, test_hook=test_hook)
@@ -328,6 +330,8 @@ def _store_results(folder: Path, files: dict[str, bytes],
             mesher_core.write_mesh(mesh, buffer, fmt)
             data = buffer.getvalue()
             file_name = f"formats/mesh.{fmt}"
+            # Not fsynced: the server writes it again from mesh.npz if it is ever damaged.
             records[f"format:{fmt}"] = {"file": file_name, "bytes": len(data),
-                                        "sha256": write_atomically(folder / file_name, data)}
+                                        "sha256": write_atomically(folder / file_name, data,
+                                                                   durable=False)}
     return records

@@ -49,6 +49,10 @@ CREATE UNIQUE INDEX IF NOT EXISTS jobs_idempotency
 CREATE INDEX IF NOT EXISTS jobs_by_status ON jobs (status, seq);
 CREATE INDEX IF NOT EXISTS jobs_by_principal ON jobs (principal, seq);
 CREATE INDEX IF NOT EXISTS jobs_active_by_principal ON jobs (principal, status);
+CREATE TABLE IF NOT EXISTS geometries (
+    job_id   TEXT PRIMARY KEY,
+    document BLOB NOT NULL
+);
 CREATE TABLE IF NOT EXISTS counters (
     name  TEXT PRIMARY KEY,
     value REAL NOT NULL
@@ -90,6 +94,7 @@ class JobStore:
             # Autocommit mode: transactions are opened explicitly where they matter.
             db = sqlite3.connect(self.path, timeout=30.0, isolation_level=None,
                                  check_same_thread=False)
+            self._local.synchronous = "FULL"
             db.row_factory = sqlite3.Row
             db.execute("PRAGMA journal_mode=WAL")
             db.execute("PRAGMA synchronous=FULL")
@@ -98,8 +103,17 @@ class JobStore:
         return db
 
     @contextmanager
-    def _transaction(self) -> Iterator[sqlite3.Connection]:
+    def _transaction(self, *, durable: bool = True) -> Iterator[sqlite3.Connection]:
+        """A write transaction. ``durable=False`` commits without waiting for the disk
+        (``synchronous=NORMAL``: a crash of the process loses nothing, a power failure may lose
+        the transaction); for writes whose loss only makes a job run again or look less far
+        along (claims, leases, progress). Submissions, outcomes, cancellations and deletions
+        stay durable (``synchronous=FULL``), and their fsync covers any earlier commit too."""
         db = self._connection()
+        mode = "FULL" if durable else "NORMAL"
+        if getattr(self._local, "synchronous", "FULL") != mode:
+            db.execute(f"PRAGMA synchronous={mode}")
+            self._local.synchronous = mode
         db.execute("BEGIN IMMEDIATE")
         try:
             yield db
@@ -184,8 +198,12 @@ class JobStore:
 
     # Writes -----------------------------------------------------------------------------------
     def insert(self, *, job_id: str, principal: str, engine: str, fingerprint: str,
-               idempotency_key: str | None, max_active: int | None = None) -> JobRecord | None:
+               idempotency_key: str | None, max_active: int | None = None,
+               geometry: bytes | None = None) -> JobRecord | None:
         """Add a queued job; None if the idempotency key is already taken.
+
+        ``geometry`` (the document's JSON) is stored with the job in the same transaction, so
+        one commit makes the submission durable (see :meth:`geometry`).
 
         Raises
         ------
@@ -205,6 +223,9 @@ class JobStore:
                     "INSERT INTO jobs (id, principal, engine, status, idempotency_key, "
                     "fingerprint, created) VALUES (?, ?, ?, 'queued', ?, ?, ?)",
                     (job_id, principal, engine, idempotency_key, fingerprint, time.time()))
+                if geometry is not None:
+                    db.execute("INSERT OR REPLACE INTO geometries (job_id, document) "
+                               "VALUES (?, ?)", (job_id, geometry))
         except sqlite3.IntegrityError:
             if idempotency_key is None:
                 raise
@@ -220,7 +241,7 @@ class JobStore:
         if capacity <= 0:
             return []
         now = time.time()
-        with self._transaction() as db:
+        with self._transaction(durable=False) as db:
             running = db.execute(
                 "SELECT COUNT(*) FROM jobs WHERE status = 'running'").fetchone()[0]
             room = min(capacity, global_limit - running)
@@ -241,14 +262,14 @@ class JobStore:
 
     def renew_leases(self, owner: str, lease_s: float) -> None:
         """Extend the leases of every job ``owner`` runs."""
-        with self._transaction() as db:
+        with self._transaction(durable=False) as db:
             db.execute("UPDATE jobs SET lease_expires = ? WHERE status = 'running' AND owner = ?",
                        (time.time() + lease_s, owner))
 
     def update_progress(self, job_id: str, owner: str, attempt: int,
                         progress: Mapping[str, Any]) -> None:
         """Record the progress of a running job (ignored if the job is no longer ours)."""
-        with self._transaction() as db:
+        with self._transaction(durable=False) as db:
             db.execute(
                 "UPDATE jobs SET progress = ?, version = version + 1 WHERE id = ? AND "
                 "status = 'running' AND owner = ? AND attempts = ?",
@@ -320,8 +341,16 @@ class JobStore:
     def delete(self, job_id: str) -> None:
         """Remove a finished job's record."""
         with self._transaction() as db:
-            db.execute("DELETE FROM jobs WHERE id = ? AND status IN "
-                       "('succeeded', 'failed', 'canceled')", (job_id,))
+            deleted = db.execute("DELETE FROM jobs WHERE id = ? AND status IN "
+                                 "('succeeded', 'failed', 'canceled')", (job_id,)).rowcount
+            if deleted:
+                db.execute("DELETE FROM geometries WHERE job_id = ?", (job_id,))
+
+    def geometry(self, job_id: str) -> bytes | None:
+        """The geometry JSON stored with the job (None for jobs stored without one)."""
+        row = self._connection().execute(
+            "SELECT document FROM geometries WHERE job_id = ?", (job_id,)).fetchone()
+        return bytes(row[0]) if row else None
 
     def requeue_owned(self, owner: str) -> list[str]:
         """Give the jobs of a stopping supervisor back to the queue, without penalty."""

@@ -368,13 +368,34 @@ async def download_mesh(
         raise _no_mesh(job)
     info = mesher_core.FORMATS[fmt]
     try:
-        path = await run_in_threadpool(queue.mesh_file, job, fmt)
+        path, data = await run_in_threadpool(_mesh_file_and_data, queue, job, fmt)
     except ResultCorrupted as exc:
         raise _corrupted(job) from exc
     checksum = job.result["files"]["mesh"]["sha256"]
-    return FileResponse(path, media_type=info.media_type, filename=f"{job.id}{info.extension}",
-                        headers={"ETag": f'"{checksum[:32]}.{fmt}"',
-                                 "Cache-Control": "private, max-age=31536000, immutable"})
+    filename = f"{job.id}{info.extension}"
+    headers = {"ETag": f'"{checksum[:32]}.{fmt}"',
+               "Cache-Control": "private, max-age=31536000, immutable"}
+    if data is None:
+        return FileResponse(path, media_type=info.media_type, filename=filename,
+                            headers=headers)
+    # Job ids and extensions are plain ASCII: the header FileResponse would write.
+    headers["Content-Disposition"] = f'attachment; filename="{filename}"'
+    return Response(data, media_type=info.media_type, headers=headers)
+
+
+#: Meshes up to this size are sent from memory in one piece; larger ones stream from the file.
+_IN_MEMORY_DOWNLOAD_BYTES = 16 * 1024 * 1024
+
+
+def _mesh_file_and_data(queue: Any, job: JobRecord, fmt: str) -> tuple[Any, bytes | None]:
+    """The verified file of ``fmt``, and its bytes when small enough to send in one piece."""
+    path = queue.mesh_file(job, fmt)
+    try:
+        if path.stat().st_size <= _IN_MEMORY_DOWNLOAD_BYTES:
+            return path, path.read_bytes()
+    except FileNotFoundError:
+        pass  # replaced meanwhile: stream the path, FileResponse reports what it finds
+    return path, None
 
 
 @router.get("/{job_id}/report", summary="Get the quality report",
