@@ -23,18 +23,6 @@ RELIEF_HEIGHTS = (0.29, 0.45, 0.6, 0.87)
 MIN_ANGLE_KEPT = 20.0
 
 
-def _max_angles(points: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Largest angle (degrees) of each triangle and the local index of its vertex."""
-    p = points[triangles]
-    angles = np.empty((len(triangles), 3))
-    for k in range(3):
-        u = p[:, (k + 1) % 3] - p[:, k]
-        w = p[:, (k + 2) % 3] - p[:, k]
-        cos = (u * w).sum(axis=1) / np.sqrt((u * u).sum(axis=1) * (w * w).sum(axis=1))
-        angles[:, k] = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
-    return angles.max(axis=1), angles.argmax(axis=1)
-
-
 def _fan(tri, v: int) -> np.ndarray:
     ring = tri.vertex_neighbours(v)
     if len(ring) < 3 or (ring < 0).any():
@@ -43,6 +31,7 @@ def _fan(tri, v: int) -> np.ndarray:
 
 
 def _angles(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """(n, 3) angles (degrees) of the cells at each of their corners."""
     p = points[cells]
     angles = np.empty((len(cells), 3))
     for k in range(3):
@@ -85,7 +74,8 @@ def relieve_obtuse_cells(tri, slots, first_free: int, limit: float) -> int:
     # the slots' corners now: a move re-triangulates around it, so slots are not kept
     triangles = tri.slot_vertices(slots)
     points = tri.points()
-    largest, corner = _max_angles(points, triangles)
+    angles = _angles(points, triangles)
+    largest, corner = angles.max(axis=1), angles.argmax(axis=1)
     obtuse = np.flatnonzero(largest > limit)
     moved = 0
     for t in obtuse[np.argsort(-largest[obtuse])]:

@@ -348,20 +348,10 @@ cdef class FrontalRows:
             elif self.fluid(n) and self.good(n):
                 self.front_edge(t, i)
 
-    cdef void close_obtuse(self, int t) noexcept nogil:
-        """Closing rows: a triangle whose largest angle exceeds gamma(a) gets a node at its
-        circumcentre, whether or not a good triangle lies across its faces (fronts that met
-        can leave such cells).
-
-        Such a cell survives the rows because its nodes sit slightly closer than ``a h``
-        (``h`` varies between the rows that placed them), so no node passes the spacing test
-        inside its empty circumcircle. Its circumcentre is at distance ``R`` from its corners
-        and no nearer to any other node, so it is tested with the radius ``min(a h, R)``;
-        cells with ``R`` below ``CLOSE_MIN_RADIUS * a h`` are left alone, which keeps every
-        closing node at least that far from all others, so closing rows end.
-        """
+    cdef int obtuse_corner(self, int t) noexcept nogil:
+        """The corner (0..2) of t whose angle exceeds the closing angle, or -1."""
         cdef int k, a, b, c
-        cdef double ux, uy, vx, vy, cosang, cx, cy, R, r
+        cdef double ux, uy, vx, vy
         for k in range(3):
             a = self.tri.tv[3 * t + k]
             b = self.tri.tv[3 * t + nxt(k)]
@@ -370,22 +360,40 @@ cdef class FrontalRows:
             uy = self.tri.xy[2 * b + 1] - self.tri.xy[2 * a + 1]
             vx = self.tri.xy[2 * c] - self.tri.xy[2 * a]
             vy = self.tri.xy[2 * c + 1] - self.tri.xy[2 * a + 1]
-            cosang = (ux * vx + uy * vy) / sqrt((ux * ux + uy * uy) * (vx * vx + vy * vy))
-            if cosang < self.cos_gamma:
-                if self.estamp[3 * t] == self.stamp:
-                    return
-                self.estamp[3 * t] = self.stamp
-                self.tri.circumcentre(t, &cx, &cy)
-                R = sqrt((self.tri.xy[2 * a] - cx) ** 2 + (self.tri.xy[2 * a + 1] - cy) ** 2)
-                if not (isfinite(cx) and isfinite(cy) and isfinite(R)):
-                    self.failed += 1
-                    return
-                self.walk_from(b)
-                r = self.a * self.spacing.at(cx, cy)
-                if not (isfinite(r) and r > 0.0) or R < C_CLOSE_MIN * r:
-                    return
-                self.add_candidate_radius(cx, cy, min(r, R * (1.0 - 1e-9)), t, b, c)
-                return
+            if ux * vx + uy * vy < self.cos_gamma * sqrt((ux * ux + uy * uy) * (vx * vx + vy * vy)):
+                return k
+        return -1
+
+    cdef void close_obtuse(self, int t) noexcept nogil:
+        """Closing rows: a triangle whose largest angle exceeds the closing angle
+        (``min(gamma(a), CLOSE_ANGLE)``) gets a node at its circumcentre, whether or not a
+        good triangle lies across its faces (fronts that met can leave such cells).
+
+        Such a cell survives the rows because its nodes sit slightly closer than ``a h``
+        (``h`` varies between the rows that placed them), so no node passes the spacing test
+        inside its empty circumcircle. Its circumcentre is at distance ``R`` from its corners
+        and no nearer to any other node, so it is tested with the radius ``min(a h, R)``;
+        cells with ``R`` below ``CLOSE_MIN_RADIUS * a h`` are left alone, so no closing node
+        comes nearer than that to another.
+        """
+        cdef int k = self.obtuse_corner(t), a, b, c
+        cdef double cx, cy, R, r
+        if k < 0 or self.estamp[3 * t] == self.stamp:
+            return
+        self.estamp[3 * t] = self.stamp
+        a = self.tri.tv[3 * t + k]
+        b = self.tri.tv[3 * t + nxt(k)]
+        c = self.tri.tv[3 * t + prv(k)]
+        self.tri.circumcentre(t, &cx, &cy)
+        R = sqrt((self.tri.xy[2 * a] - cx) ** 2 + (self.tri.xy[2 * a + 1] - cy) ** 2)
+        if not (isfinite(cx) and isfinite(cy) and isfinite(R)):
+            self.failed += 1
+            return
+        self.walk_from(b)
+        r = self.a * self.spacing.at(cx, cy)
+        if not (isfinite(r) and r > 0.0) or R < C_CLOSE_MIN * r:
+            return
+        self.add_candidate_radius(cx, cy, min(r, R * (1.0 - 1e-9)), t, b, c)
 
     cdef void front_edge(self, int t, int i) noexcept nogil:
         """Build the new node of the frontal edge opposite vertex i of the bad triangle t."""
@@ -744,24 +752,11 @@ cdef class FrontalRows:
     def obtuse_triangles(self):
         """Slots of the fluid, unprotected triangles whose largest angle exceeds the closing
         angle: what the closing rows could not refine."""
-        cdef int t, k, a, b, c
-        cdef double ux, uy, vx, vy
+        cdef int t
         found = []
         for t in range(self.tri.nt):
-            if not self.fluid(t) or (self.tri.tf[t] & T_PROTECTED):
-                continue
-            for k in range(3):
-                a = self.tri.tv[3 * t + k]
-                b = self.tri.tv[3 * t + nxt(k)]
-                c = self.tri.tv[3 * t + prv(k)]
-                ux = self.tri.xy[2 * b] - self.tri.xy[2 * a]
-                uy = self.tri.xy[2 * b + 1] - self.tri.xy[2 * a + 1]
-                vx = self.tri.xy[2 * c] - self.tri.xy[2 * a]
-                vy = self.tri.xy[2 * c + 1] - self.tri.xy[2 * a + 1]
-                if (ux * vx + uy * vy) < self.cos_gamma * sqrt((ux * ux + uy * uy)
-                                                               * (vx * vx + vy * vy)):
-                    found.append(t)
-                    break
+            if self.fluid(t) and not (self.tri.tf[t] & T_PROTECTED) and self.obtuse_corner(t) >= 0:
+                found.append(t)
         return np.array(found, dtype=np.int64)
 
     def row(self, bint closing=False, bint rescan=False):
