@@ -67,7 +67,9 @@ test-container: $(STAMP)
 fuzz: $(STAMP)
 	HYPOTHESIS_PROFILE=fuzz $(PY) -m pytest -q tests/test_fuzz_mesher.py --hypothesis-show-statistics
 
-# Coverage-guided fuzzing (atheris) of the loader and of the whole mesher, FUZZ_SECONDS each.
+# Coverage-guided fuzzing (atheris) of the loader, of the CDT kernel on its own (programs of
+# segments, insertions, removals, moves and protected cells, checked exactly) and of the whole
+# mesher, FUZZ_SECONDS each.
 # The Cython kernels are built a second time, with clang, sancov edge counters
 # (-fsanitize=fuzzer-no-link) and AddressSanitizer + UBSan, into FUZZ_BUILD (the package's .py
 # files beside them); the fuzzers import that copy (PYTHONPATH) with atheris's libFuzzer+ASan
@@ -98,8 +100,10 @@ fuzz-build: $(STAMP)
 	nm -D $(FUZZ_BUILD)/lib/mesher_core/kernel/_cdt_cy.*.so | grep -q __sanitizer_cov_8bit_counters_init
 
 fuzz-atheris: fuzz-build
-	mkdir -p .cache/fuzz/loader .cache/fuzz/mesher tests/fuzz/regressions
+	mkdir -p .cache/fuzz/loader .cache/fuzz/cdt .cache/fuzz/mesher tests/fuzz/regressions
 	$(FUZZ_RUN) tests/fuzz/fuzz_loader.py $(FUZZ_FLAGS) -max_len=4096 \
 		-artifact_prefix=tests/fuzz/regressions/loader- .cache/fuzz/loader tests/fuzz/corpus/loader
+	$(FUZZ_RUN) tests/fuzz/fuzz_cdt.py $(FUZZ_FLAGS) -max_len=1024 \
+		-artifact_prefix=tests/fuzz/regressions/cdt- .cache/fuzz/cdt tests/fuzz/corpus/cdt
 	$(FUZZ_RUN) tests/fuzz/fuzz_mesher.py $(FUZZ_FLAGS) -max_len=512 \
 		-artifact_prefix=tests/fuzz/regressions/mesher-raw- .cache/fuzz/mesher tests/fuzz/corpus/mesher

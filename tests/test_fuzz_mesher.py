@@ -691,12 +691,58 @@ def _fuzz_inputs_module():
     return module
 
 
+def _cdt_child(data: bytes, reply: Any) -> None:
+    try:
+        _fuzz_module("cdt_program").run_cdt_program(data)
+        reply.send("ok")
+    except BaseException:  # noqa: BLE001 - the parent reports it
+        reply.send(traceback.format_exc(limit=-6))
+    finally:
+        reply.close()
+
+
+def _run_cdt_program_guarded(data: bytes, timeout_s: float = 60.0) -> str:
+    context = multiprocessing.get_context("fork")
+    receive, send = context.Pipe(duplex=False)
+    child = context.Process(target=_cdt_child, args=(data, send), daemon=True)
+    child.start()
+    send.close()
+    try:
+        answer = receive.recv() if receive.poll(timeout_s) else "timeout"
+    except EOFError:
+        answer = None
+    finally:
+        receive.close()
+    child.join(timeout=10)
+    if child.is_alive():
+        child.kill()
+        child.join()
+    return answer if answer is not None else f"the child died (exit code {child.exitcode})"
+
+
+def _fuzz_module(name: str):
+    """A module of ``tests/fuzz`` that imports its siblings (``inputs``) by name."""
+    import importlib
+    import sys
+
+    if str(FUZZ_DIR) not in sys.path:
+        sys.path.append(str(FUZZ_DIR))
+    return importlib.import_module(name)
+
+
 @pytest.mark.parametrize("path", _kept_inputs(), ids=lambda p: p.name)
 def test_kept_fuzz_inputs(path: Path) -> None:
     """Every input the fuzzers kept (``tests/fuzz/regressions``): ``loader-*`` are atheris
     loader inputs, ``mesher-raw-*`` atheris mesher inputs, ``*.json`` plain documents. Loading
-    gives a Geometry or a clear GeometryError; a valid geometry meshes conformingly."""
+    gives a Geometry or a clear GeometryError; a valid geometry meshes conformingly.
+    ``cdt-*`` are programs of the CDT target (``tests/fuzz/cdt_program.py``), which must run
+    with every exact check passing."""
     data = path.read_bytes()
+    if path.name.startswith("cdt-"):
+        # in a child: a kernel that crashes again fails this test, not the session
+        outcome = _run_cdt_program_guarded(data)
+        assert outcome == "ok", outcome
+        return
     inputs = _fuzz_inputs_module()
     if path.name.startswith("loader-"):
         source = inputs.loader_source(data)

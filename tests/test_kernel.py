@@ -866,6 +866,47 @@ def test_removal_restores_delaunay() -> None:
     assert_locally_delaunay(ExactPoints(tr.points()), tr.triangles())
 
 
+def test_vertex_on_a_diagonal_of_its_four_neighbours_is_removed() -> None:
+    """Found by the CDT fuzzer: a vertex whose four neighbours form a quad with the vertex on
+    one of its diagonals (every interior node of a grid) has no proper flip to degree 3, so its
+    removal was refused, after flips that left the rest non-Delaunay (24 % of random interior
+    grid vertices). The flip that leaves its triangle flat takes it to degree 3 instead."""
+    tr, ids = triangulate(as_points([(-1, 0), (0, -1), (1, 0), (0, 1), (0, 0)]))
+    assert tr.remove_point(int(ids[4]))
+    assert tr.check()
+    assert len(tr.triangles()) == 2
+    assert_locally_delaunay(ExactPoints(tr.points()), tr.triangles())
+
+
+@KERNEL_SETTINGS
+@given(side=st.integers(3, 9), seed=seeds)
+def test_interior_grid_vertices_are_removed_to_a_delaunay_triangulation(side: int,
+                                                                        seed: int) -> None:
+    grid = as_points([(x, y) for x in range(side) for y in range(side)])
+    tr, ids = triangulate(grid)
+    rng = np.random.default_rng(seed)
+    interior = [int(ids[k]) for k, (x, y) in enumerate(grid.tolist())
+                if 0 < x < side - 1 and 0 < y < side - 1]
+    for v in rng.permutation(interior)[: rng.integers(1, len(interior) + 1)].tolist():
+        if (tr.vertex_neighbours(v) < 0).any():
+            continue            # on the hull once its neighbours are gone
+        assert tr.remove_point(v), f"interior vertex {v} refused"
+        assert tr.check()
+        assert_locally_delaunay(ExactPoints(tr.points()), tr.triangles())
+
+
+def test_segments_to_vertices_outside_the_triangulation_are_refused() -> None:
+    """Found by the CDT fuzzer: a segment to a removed vertex (or to a duplicate point's slot)
+    crashed the kernel (its incident triangle is -1)."""
+    tr, ids = triangulate(as_points([(0, 0), (4, 0), (4, 4), (0, 4), (2, 2), (4, 4)]))
+    assert tr.remove_point(int(ids[4]))
+    with pytest.raises(ValueError, match="not in the triangulation"):
+        tr.insert_segments([[0, int(ids[4])]], [0])
+    with pytest.raises(ValueError, match="not in the triangulation"):
+        tr.insert_segments([[0, 5]], [0])        # slot 5 holds the copy of (4, 4)
+    assert tr.check()
+
+
 def test_boundary_vertices_are_not_removed() -> None:
     tr, ids, _ = square_with_hole()
     before = tr.triangles(include_outside=True)

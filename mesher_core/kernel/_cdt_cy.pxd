@@ -92,3 +92,6 @@ cdef class Triangulation:
     cdef int reserve_triangles(self, int n) noexcept nogil
     cdef int reserve_int(self, int** buf, int* cap, int n) noexcept nogil
     cdef void circumcentre(self, int t, double* cx, double* cy) noexcept nogil
+    # appended last: the vtable offsets of the methods above stay as they were
+    cdef bint flips_flat_onto(self, int t, int i, int v) noexcept nogil
+    cdef void relegalize_after_refusal(self, int v, int n_touched) noexcept nogil

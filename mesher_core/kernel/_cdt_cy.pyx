@@ -719,14 +719,18 @@ cdef class Triangulation:
         while deg > 3:
             guard += 1
             if guard > 4 * deg * deg + 64:
+                self.relegalize_after_refusal(v, n_touched)
                 return -1
             done = False
             t0 = self.vtri[v]
             t = t0
             while True:
                 k = 0 if self.tv[3 * t] == v else (1 if self.tv[3 * t + 1] == v else 2)
-                # the edge v -> tv[k+1] is edge prv(k) of t
-                if self.flippable(t, prv(k)):
+                # the edge v -> tv[k+1] is edge prv(k) of t. With four neighbours and v exactly
+                # on a diagonal of their quad, no flip is proper (each would leave v on the new
+                # diagonal), but one that leaves the triangle of v flat takes v to degree 3,
+                # and the merge below removes that triangle at once.
+                if self.flippable(t, prv(k)) or (deg == 4 and self.flips_flat_onto(t, prv(k), v)):
                     # the flip's far triangle is the ear (r_i-1, r_i, r_i+1), now outside v's
                     # fan: its edges must be checked once v is gone
                     tb = self.flip(t, prv(k))
@@ -741,6 +745,7 @@ cdef class Triangulation:
                 if t == t0:
                     break
             if not done:
+                self.relegalize_after_refusal(v, n_touched)
                 return -1
             deg -= 1
             # flip() moved vtri[v]; it still points at a live triangle around v
@@ -799,6 +804,44 @@ cdef class Triangulation:
         self.queue[k + 2] = 3 * ta + 2
         self.legalize(k + 3)
         return 0
+
+    cdef bint flips_flat_onto(self, int t, int i, int v) noexcept nogil:
+        """Whether flipping edge i of t (from v, ``tv[nxt(i)] == v``) gives a proper triangle
+        and a flat one with v strictly inside its new edge: v on the far diagonal of the quad."""
+        cdef int e = self.tn[3 * t + i], t2 = e // 3, j = e % 3
+        cdef int p = self.tv[3 * t + i], b = self.tv[3 * t + prv(i)]
+        cdef int w = self.tv[3 * t2 + j]
+        if p == INF or b == INF or w == INF or self.tv[3 * t + nxt(i)] != v:
+            return False
+        return (self.orient_v(p, w, b) > 0.0 and self.orient_v(p, v, w) == 0.0
+                and self.strictly_between(p, w, self.xy[2 * v], self.xy[2 * v + 1]))
+
+    cdef void relegalize_after_refusal(self, int v, int n_touched) noexcept nogil:
+        """A removal refused after some of its flips: Lawson flips over the triangles they made
+        and v's fan, so that the triangulation is Delaunay again (v stays)."""
+        cdef int t0 = self.vtri[v], t, k = 0, i, guard = 0
+        cdef int deg = self.vertex_degree(v)
+        if self.reserve_int(&self.queue, &self.queue_cap, 3 * n_touched + 3 * deg + 3) != 0:
+            return
+        for i in range(n_touched):
+            t = self.cavity[i]
+            if not (self.tf[t] & T_DEAD):
+                self.queue[k] = 3 * t
+                self.queue[k + 1] = 3 * t + 1
+                self.queue[k + 2] = 3 * t + 2
+                k += 3
+        t = t0
+        while True:
+            self.queue[k] = 3 * t
+            self.queue[k + 1] = 3 * t + 1
+            self.queue[k + 2] = 3 * t + 2
+            k += 3
+            i = 0 if self.tv[3 * t] == v else (1 if self.tv[3 * t + 1] == v else 2)
+            t = self.tn[3 * t + nxt(i)] // 3
+            guard += 1
+            if t == t0 or guard >= deg:
+                break
+        self.legalize(k)
 
     # ------------------------------------------------------------------ Python API
 
@@ -940,6 +983,10 @@ cdef class Triangulation:
         for s in range(segs.shape[0]):
             if not (0 <= segs[s, 0] < self.nv and 0 <= segs[s, 1] < self.nv) or segs[s, 0] == segs[s, 1]:
                 raise ValueError(f"segment {s} has invalid vertex ids {segs[s, 0]}, {segs[s, 1]}")
+            # a removed vertex, or the slot of a duplicate point, is in no triangle
+            if self.vtri[segs[s, 0]] < 0 or self.vtri[segs[s, 1]] < 0:
+                raise ValueError(f"segment {s} ({segs[s, 0]}-{segs[s, 1]}) ends at a vertex that "
+                                 "is not in the triangulation (removed, or a duplicate's slot)")
             with nogil:
                 r = self.insert_segment(<int>segs[s, 0], <int>segs[s, 1], <int>cids[s] + 1)
             if r != SEGMENT_OK:
