@@ -26,7 +26,9 @@ class Triangulation:
         """Recover (S, 2) segments of vertex ids, each carrying its non-negative curve id.
 
         Raises ``TriangulationError`` with ``segment``, ``reason`` (``"crosses"``, ``"touches"``,
-        ``"blocked"``, ``"stuck"``) and ``other`` (crossed curve id or touched vertex).
+        ``"blocked"``, ``"stuck"``) and ``other`` (crossed curve id or touched vertex);
+        ``ValueError`` for an id that is no vertex of the triangulation (out of range, removed,
+        or the slot of a duplicate point).
         """
     def classify(self, loop_curves: Sequence[bool] | NDArray[np.bool_] | None = None) -> None:
         """Flag triangles outside the fluid by even-odd nesting of the curves marked True."""
@@ -34,7 +36,8 @@ class Triangulation:
         """The new vertex id, or -1 duplicate, -2 outside, -3 on a constrained edge, -4 in a
         protected triangle."""
     def remove_point(self, v: int) -> bool:
-        """Remove an interior, unconstrained vertex with an unprotected fan; True if removed."""
+        """Remove an interior, unconstrained vertex with an unprotected fan; True if removed.
+        A refused removal leaves a Delaunay triangulation with v still in it."""
     def insert_each(self, points: ArrayLike) -> NDArray[np.int64]:
         """Insert points one by one in order; new vertex ids or negative codes."""
     def move_point(self, v: int, x: float, y: float) -> bool:
