@@ -153,6 +153,41 @@ class ServiceStack:
                     os.killpg(process.pid, signal.SIGKILL)
                     process.wait(timeout=5)
 
+    def cpu_seconds(self) -> dict[str, float]:
+        """CPU time used so far (Linux ``/proc``): ``api`` by the server process itself,
+        ``jobs`` by the processes that run jobs (the server's child processes - the fork
+        server, whose reaped job processes count in it - or the RQ workers and their work
+        horses), each with the time of its reaped children."""
+        def times(pid: int, children: bool) -> float:
+            try:
+                fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                return 0.0
+            ticks = int(fields[11]) + int(fields[12])
+            if children:
+                ticks += int(fields[13]) + int(fields[14])
+            return ticks / os.sysconf("SC_CLK_TCK")
+
+        def children_of(pid: int) -> list[int]:
+            found = []
+            for entry in Path("/proc").iterdir():
+                if entry.name.isdigit():
+                    try:
+                        parent = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+                    except (OSError, IndexError, ValueError):
+                        continue
+                    if parent == pid:
+                        found.append(int(entry.name))
+            return found
+
+        api = times(self.server.pid, children=False)
+        if self.backend == "rq":
+            workers = [p.pid for p in self.processes if p is not self.server
+                       and p.args and "worker" in p.args]
+        else:
+            workers = children_of(self.server.pid)
+        return {"api": api, "jobs": sum(times(pid, children=True) for pid in workers)}
+
     def __enter__(self) -> "ServiceStack":
         return self.start()
 

@@ -54,6 +54,7 @@ class _Run:
     failures: list[str] = field(default_factory=list)
     wall_s: float = 0.0
     abandoned: int = 0
+    cpu: dict = field(default_factory=dict)  # CPU seconds used during the phase, by part
 
     @property
     def done(self) -> int:
@@ -152,16 +153,18 @@ def main(argv: list[str] | None = None) -> int:
     document = json.loads(path.read_text())
     body = json.dumps(document).encode()
 
+    load_at_start = os.getloadavg()[0]
     in_process = _in_process_mesher_s(document, args.engine, repeats=15)
     print(f"geometry {args.geometry}, engine {args.engine}, {args.jobs} jobs, "
           f"{args.clients} clients, {os.cpu_count()} CPUs, loopback")
     print(f"in-process mesher (no service): {_ms(in_process)} ms per mesh (median of 15)")
     report: dict = {"geometry": args.geometry, "engine": args.engine, "jobs": args.jobs,
-                    "clients": args.clients, "in_process_mesher_s": in_process, "runs": []}
+                    "clients": args.clients, "in_process_mesher_s": in_process,
+                    "load_average_at_start": load_at_start, "runs": []}
     failed = False
     header = (f"{'backend':>8} {'slots':>5} {'clients':>7} {'done':>5} {'fail':>4} {'left':>4} "
               f"{'jobs/s':>7} {'p50 ms':>8} {'p99 ms':>8} {'ovh p50':>8} {'ovh p99':>8} "
-              f"{'slot ms/job':>11} {'job mesher':>10}")
+              f"{'slot ms/job':>11} {'job mesher':>10} {'api CPU':>7} {'job CPU':>7}")
     lines = []
     for backend in args.backend:
         rates = {}
@@ -171,13 +174,19 @@ def main(argv: list[str] | None = None) -> int:
                 stack.start()
                 try:
                     phases = []
-                    if args.sequential:
-                        phases.append(_Run(backend, slots, 1))
-                        asyncio.run(_drive(stack.url, body, args.engine, args.sequential,
-                                           args.time_limit, phases[-1]))
-                    phases.append(_Run(backend, slots, args.clients))
-                    asyncio.run(_drive(stack.url, body, args.engine, args.jobs,
-                                       args.time_limit, phases[-1]))
+                    for clients, jobs in ((1, args.sequential), (args.clients, args.jobs)):
+                        if not jobs:
+                            continue
+                        run = _Run(backend, slots, clients)
+                        before = stack.cpu_seconds()
+                        asyncio.run(_drive(stack.url, body, args.engine, jobs, args.time_limit,
+                                           run))
+                        time.sleep(0.3)  # let the last job processes be reaped
+                        after = stack.cpu_seconds()
+                        # (The uncounted warm-up job of each phase is included: n + 1 jobs.)
+                        run.cpu = {part: (after[part] - before[part]) / (run.done + 1)
+                                   for part in after}
+                        phases.append(run)
                 finally:
                     stack.stop()
             for run in phases:
@@ -193,6 +202,8 @@ def main(argv: list[str] | None = None) -> int:
                     "overhead_p50_s": percentile(overhead, 50),
                     "overhead_p99_s": percentile(overhead, 99),
                     "slot_s_per_job": slots / run.rate if run.rate else float("nan"),
+                    "api_cpu_s_per_job": run.cpu.get("api", float("nan")),
+                    "job_cpu_s_per_job": run.cpu.get("jobs", float("nan")),
                     "median_job_mesher_s": statistics.median(run.mesher_s) if run.done
                     else float("nan")}
                 report["runs"].append(figures)
@@ -202,7 +213,9 @@ def main(argv: list[str] | None = None) -> int:
                              f"{_ms(f['p50_s']):>8} {_ms(f['p99_s']):>8} "
                              f"{_ms(f['overhead_p50_s']):>8} {_ms(f['overhead_p99_s']):>8} "
                              f"{_ms(f['slot_s_per_job']):>11} "
-                             f"{_ms(f['median_job_mesher_s']):>10}")
+                             f"{_ms(f['median_job_mesher_s']):>10} "
+                             f"{_ms(f['api_cpu_s_per_job']):>7} "
+                             f"{_ms(f['job_cpu_s_per_job']):>7}")
                 print(lines[-1], flush=True)
                 for failure in sorted(set(run.failures))[:5]:
                     print(f"      failure: {failure}")
@@ -216,7 +229,10 @@ def main(argv: list[str] | None = None) -> int:
             print(lines[-1], flush=True)
     print()
     print("ms; ovh = submit-to-downloaded minus the in-process mesher time (and, with many "
-          "clients, minus the time queued); slot ms/job = slots / jobs/s")
+          "clients, minus the time queued); slot ms/job = slots / jobs/s; api/job CPU = CPU "
+          "time per job of the server process / of the job processes (fork server or RQ "
+          "workers); load average at the start: %.2f, at the end: %.2f"
+          % (load_at_start, os.getloadavg()[0]))
     print(header)
     for line in lines:
         print(line)

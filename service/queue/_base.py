@@ -292,20 +292,27 @@ class JobQueue(abc.ABC):
         self._open_streams = 0
         self._streams_lock = threading.Lock()
 
-    def _notify(self, job_id: str) -> None:
-        """Wake whoever waits for a change of this job (callable from any thread)."""
+    def _notify(self, job_id: str, *, ended: bool | None = None) -> None:
+        """Wake whoever waits for a change of this job (callable from any thread).
+
+        ``ended`` says whether the change ended the job (False: progress or a start, which
+        waiters for the end need not look at; None: cannot tell).
+        """
         with self._waiters_lock:
             waiters = list(self._waiters.get(job_id, ()))
-        for loop, event in waiters:
+        for loop, event, only_ends in waiters:
+            if only_ends and ended is False:
+                continue
             try:
                 loop.call_soon_threadsafe(event.set)
             except RuntimeError:
                 pass  # that loop has closed: nobody is waiting there any more
 
-    async def _pause(self, job_id: str) -> None:
-        """Sleep until :meth:`_notify` says the job changed, or one poll interval."""
+    async def _pause(self, job_id: str, *, only_ends: bool = False) -> None:
+        """Sleep until :meth:`_notify` says the job changed (with ``only_ends``: in a way that
+        may have ended it), or one poll interval."""
         event = asyncio.Event()
-        entry = (asyncio.get_running_loop(), event)
+        entry = (asyncio.get_running_loop(), event, only_ends)
         with self._waiters_lock:
             self._waiters.setdefault(job_id, set()).add(entry)
         try:
@@ -480,15 +487,23 @@ class JobQueue(abc.ABC):
                 await self._pause(job_id)
         return await anyio.to_thread.run_sync(self.get, job_id, principal)
 
-    async def wait_until_finished(self, job_id: str, principal: str,
-                                  timeout: float) -> JobRecord | None:
-        """The job once it has finished or ``timeout`` s have passed (None if it vanished)."""
+    async def wait_until_finished(self, job_id: str, principal: str, timeout: float, *,
+                                  current: JobRecord | None = None) -> JobRecord | None:
+        """The job once it has finished or ``timeout`` s have passed (None if it vanished).
+
+        ``current``: the job as the caller just read it, so it is not read again first.
+        """
         with anyio.move_on_after(timeout):
+            job = current
             while True:
-                job = await anyio.to_thread.run_sync(self.get, job_id, principal)
-                if job is None or job.terminal:
+                if job is None:
+                    job = await anyio.to_thread.run_sync(self.get, job_id, principal)
+                    if job is None:
+                        return None
+                if job.terminal:
                     return job
-                await self._pause(job_id)
+                await self._pause(job_id, only_ends=True)
+                job = None
         return await anyio.to_thread.run_sync(self.get, job_id, principal)
 
     async def events(self, job_id: str, principal: str, *, since_version: int = 0,

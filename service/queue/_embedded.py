@@ -218,7 +218,7 @@ class _Supervisor:
                     now - job.progress_written_at >= self.progress_interval_s:
                 self.store.update_progress(job.job_id, self.owner, job.attempt,
                                            job.pending_progress)
-                self.queue._notify(job.job_id)
+                self.queue._notify(job.job_id, ended=False)
                 job.pending_progress = None
                 job.progress_written_at = now
         if now - self._last_lease >= self.lease_renew_s:
@@ -317,7 +317,7 @@ class _Supervisor:
             result = {"summary": outcome.summary, "files": outcome.files}
         self.store.finish(job.job_id, outcome.status, owner=self.owner, attempt=job.attempt,
                           error=outcome.error, result=result, progress=outcome.progress)
-        self.queue._notify(job.job_id)
+        self.queue._notify(job.job_id, ended=True)
         del self.running[job.job_id]
 
     def _start_claimed(self) -> None:
@@ -335,9 +335,10 @@ class _Supervisor:
                                                      f"The job process could not start "
                                                      f"({type(exc).__name__}).",
                                                      title="Job could not start"))
+                self.queue._notify(job_id, ended=True)
                 continue
             self.running[job_id] = _RunningJob(job_id=job_id, attempt=attempt, process=process)
-            self.queue._notify(job_id)
+            self.queue._notify(job_id, ended=False)
 
 
 class EmbeddedJobQueue(JobQueue):

@@ -140,13 +140,10 @@ async def submit_mesh_job(
         raise Problem(400, "idempotency-key-invalid", "Idempotency-Key must be 1 to 255 "
                       "visible ASCII characters.", title="Invalid Idempotency-Key")
     body = await request.body()
-    # Off the event loop: a large body takes a while to count and parse.
-    document = await run_in_threadpool(parse_geometry_body, body,
-                                       max_points=settings.max_points)
-    await run_in_threadpool(_validate_geometry, document)
     try:
-        outcome = await run_in_threadpool(queue.submit, document, engine, principal=principal,
-                                          idempotency_key=idempotency_key)
+        # Off the event loop, in one hop: a large body takes a while to count and parse.
+        outcome = await run_in_threadpool(_parse_validate_submit, queue, body, engine,
+                                          settings.max_points, principal, idempotency_key)
     except IdempotencyConflict as exc:
         raise Problem(422, "idempotency-key-reused", "This Idempotency-Key was used for a "
                       "different request.", title="Idempotency-Key reused",
@@ -158,7 +155,8 @@ async def submit_mesh_job(
         applied = min(wait, settings.max_wait_s)
         headers["Preference-Applied"] = f"wait={applied:g}"
         if not job.terminal and applied > 0:
-            job = _require_job(await queue.wait_until_finished(job.id, principal, applied))
+            job = _require_job(await queue.wait_until_finished(job.id, principal, applied,
+                                                               current=job))
     if not outcome.created:
         headers["Idempotent-Replayed"] = "true"
         status = 200
@@ -170,6 +168,14 @@ async def submit_mesh_job(
         headers["Retry-After"] = "1"
     headers["ETag"] = _etag(job)
     return JSONResponse(_job_json(job), status_code=status, headers=headers)
+
+
+def _parse_validate_submit(queue: Any, body: bytes, engine: str, max_points: int,
+                           principal: str, idempotency_key: str | None) -> Any:
+    """Parse and validate a submitted geometry and queue its job (raises the Problem)."""
+    document = parse_geometry_body(body, max_points=max_points)
+    _validate_geometry(document)
+    return queue.submit(document, engine, principal=principal, idempotency_key=idempotency_key)
 
 
 @router.get("", response_model=MeshJobPage, summary="List jobs, newest first",
@@ -358,8 +364,13 @@ async def download_mesh(
     accept: Annotated[str | None, Header(include_in_schema=False)] = None,
 ) -> Response:
     """The finished mesh in the format asked for; 409 while the job has not succeeded."""
-    job = _require_job(await run_in_threadpool(queue.get, job_id, principal))
     fmt = format or _format_from_accept(accept)
+    try:
+        # One hop off the event loop: the job, then (if it has a mesh) its verified file.
+        job, path, data = await run_in_threadpool(_job_mesh_file_and_data, queue, job_id,
+                                                  principal, fmt)
+    except ResultCorrupted as exc:
+        raise _corrupted(exc.args[1]) from exc
     if fmt is None:
         raise Problem(406, "format-not-acceptable", "None of the media types in Accept is a "
                       "mesh format this server writes; use ?format=.", title="Not acceptable",
@@ -367,10 +378,6 @@ async def download_mesh(
     if job.status != "succeeded":
         raise _no_mesh(job)
     info = mesher_core.FORMATS[fmt]
-    try:
-        path, data = await run_in_threadpool(_mesh_file_and_data, queue, job, fmt)
-    except ResultCorrupted as exc:
-        raise _corrupted(job) from exc
     checksum = job.result["files"]["mesh"]["sha256"]
     filename = f"{job.id}{info.extension}"
     headers = {"ETag": f'"{checksum[:32]}.{fmt}"',
@@ -387,15 +394,29 @@ async def download_mesh(
 _IN_MEMORY_DOWNLOAD_BYTES = 16 * 1024 * 1024
 
 
-def _mesh_file_and_data(queue: Any, job: JobRecord, fmt: str) -> tuple[Any, bytes | None]:
-    """The verified file of ``fmt``, and its bytes when small enough to send in one piece."""
-    path = queue.mesh_file(job, fmt)
+def _job_mesh_file_and_data(queue: Any, job_id: str, principal: str, fmt: str | None
+                            ) -> tuple[JobRecord, Any, bytes | None]:
+    """The job (or the 404 Problem), and for a succeeded job asked for a known format the
+    verified file of ``fmt`` with its bytes when small enough to send in one piece.
+
+    Raises
+    ------
+    ResultCorrupted
+        With the job as its second argument.
+    """
+    job = _require_job(queue.get(job_id, principal))
+    if fmt is None or job.status != "succeeded":
+        return job, None, None
+    try:
+        path = queue.mesh_file(job, fmt)
+    except ResultCorrupted as exc:
+        raise ResultCorrupted(str(exc), job) from exc
     try:
         if path.stat().st_size <= _IN_MEMORY_DOWNLOAD_BYTES:
-            return path, path.read_bytes()
+            return job, path, path.read_bytes()
     except FileNotFoundError:
         pass  # replaced meanwhile: stream the path, FileResponse reports what it finds
-    return path, None
+    return job, path, None
 
 
 @router.get("/{job_id}/report", summary="Get the quality report",
