@@ -164,6 +164,10 @@ def _box(draw, centre: Point, radius: float) -> list[Point]:
     x0, x1 = centre[0] - half_w, centre[0] + half_w
     y0, y1 = centre[1] - half_h, centre[1] + half_h
     counts = draw(st.lists(st.integers(1, 12), min_size=4, max_size=4))
+    if draw(st.integers(0, 7)) == 0:
+        # now and then one long exactly collinear run (Hilbert-ordered insertion was quadratic
+        # on those)
+        counts[draw(st.integers(0, 3))] = draw(st.integers(40, 160))
     corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
     points: list[Point] = []
     for side, n in enumerate(counts):
