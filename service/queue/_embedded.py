@@ -7,19 +7,21 @@ not stop within :attr:`_Supervisor.cancel_grace_s`), on timeout (killed), or whe
 fails with the reason). Jobs whose supervisor died are recovered by the next one to look.
 
 Each job still has a process of its own, used for that job only, but with the fork server the
-process is started ahead: one warm spare per slot waits (meshing a tiny square first, so its
-pages are its own) until a claimed job is handed to it, and a new spare is started once it is
-taken. A job's outcome is recorded as soon as its process reports it; the process is reaped
+process is started ahead: one spare per slot, forked from the warmed-up fork server, waits
+until a claimed job is handed to it (with its geometry), and a new spare is started once it
+is taken. A job's outcome is recorded as soon as its process reports it; the process is reaped
 (killed after :attr:`_Supervisor.exit_grace_s` if it lingers) without holding the slot.
 """
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import json
 import logging
 import multiprocessing
 import os
+import platform
 import secrets
 import shutil
 import socket
@@ -63,6 +65,31 @@ def _owner_is_dead(owner: str | None) -> bool:
     except OSError as exc:
         return exc.errno == errno.ESRCH
     return False
+
+
+#: glibc malloc settings of the fork server, so of every job process: heap memory on
+#: transparent huge pages where the kernel allows them (madvise), which cuts the page faults of
+#: a fresh job process by a third (4,600 -> 2,900 for naca0012-euler, ~2.5 ms of CPU a job).
+JOB_GLIBC_TUNABLES = "glibc.malloc.hugetlb=1"
+
+
+@contextlib.contextmanager
+def _job_malloc_tunables():
+    """``GLIBC_TUNABLES`` set to :data:`JOB_GLIBC_TUNABLES` while the fork server starts
+    (unless the environment sets it already, or the C library is not glibc 2.35+)."""
+    name, version = platform.libc_ver()
+    try:
+        recent = name == "glibc" and tuple(int(p) for p in version.split(".")[:2]) >= (2, 35)
+    except ValueError:
+        recent = False
+    if not recent or "GLIBC_TUNABLES" in os.environ:
+        yield
+        return
+    os.environ["GLIBC_TUNABLES"] = JOB_GLIBC_TUNABLES
+    try:
+        yield
+    finally:
+        os.environ.pop("GLIBC_TUNABLES", None)
 
 
 @dataclass
@@ -113,8 +140,8 @@ class _Supervisor:
         self._last_claim = 0.0
         self._woken = True
         self.warmed_up = False
-        # Warm job processes started ahead, one per slot, each waiting for its job (fork
-        # server only: a spawned spare would pay an interpreter start per server, job or not).
+        # Job processes started ahead, one per slot, each waiting for its job (fork server
+        # only: a spawned spare would pay an interpreter start per server, job or not).
         self.use_spares = self.settings.job_start_method == "forkserver"
         self.spares: list[JobProcess] = []
         self._spare_retry_at = 0.0
@@ -161,8 +188,10 @@ class _Supervisor:
         if self.settings.job_start_method == "forkserver":
             # Start the fork server now (it imports the mesher once), not on the first job.
             try:
-                warm = self._context.Process(target=warm_up, name="frod-warm-up", daemon=True)
-                warm.start()
+                with _job_malloc_tunables():
+                    warm = self._context.Process(target=warm_up, name="frod-warm-up",
+                                                 daemon=True)
+                    warm.start()
                 warm.join(timeout=60)
             except Exception:  # noqa: BLE001 - jobs will start it again and report
                 _log.exception("could not start the job fork server")
@@ -248,7 +277,7 @@ class _Supervisor:
         self.exiting = leaving
 
     def _refill_spares(self) -> None:
-        """Keep one warm spare per slot (dead ones are replaced)."""
+        """Keep one spare per slot (dead ones are replaced)."""
         if not self.use_spares or self._stop.is_set() or \
                 time.monotonic() < self._spare_retry_at:
             return
@@ -274,7 +303,7 @@ class _Supervisor:
     inline_geometry_bytes = 32 * 1024
 
     def _new_job_process(self, job_id: str, engine: str) -> JobProcess:
-        """The process of a claimed job: a warm spare if one is ready, else a new one."""
+        """The process of a claimed job: a spare if one is ready, else a new one."""
         options = dict(engine=engine, max_triangles=self.settings.max_triangles,
                        test_hook=self.settings.test_hook, timeout_s=self.settings.job_timeout_s,
                        cancel_grace_s=self.cancel_grace_s, ready_formats=self.ready_formats,

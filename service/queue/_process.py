@@ -102,7 +102,7 @@ class JobProcess:
 
     @classmethod
     def spare(cls, context: Any) -> "JobProcess":
-        """A job process started ahead of its job (warm, waiting): :meth:`assign` gives it one.
+        """A job process started ahead of its job, waiting: :meth:`assign` gives it one.
 
         Starting a process (a fork from the fork server, the child's first page faults) then
         happens while the slot is still busy with the previous job, not after the next job has

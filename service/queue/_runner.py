@@ -236,20 +236,15 @@ def job_process_main(job_dir: str, engine: str, max_triangles: int | None,
 def spare_process_main(control: Any, reports: Any) -> None:
     """Entry point of a spare job process, started before there is a job for it.
 
-    It warms itself up (meshes a tiny square, so that the pages and caches the mesher touches
-    are its own before any job is timed), then waits on ``control`` for
+    It waits on ``control`` for
     ``("job", {job_dir, engine, max_triangles, test_hook, ready_formats, memory_mb, geometry})``
     (``geometry``: the document's JSON, or None to read ``geometry.json``) and runs
     that job as :func:`job_process_main` would, on the same pipes. End of file on ``control``
     (the supervisor is gone, or stopped it) ends the process.
     """
     logging.basicConfig(stream=sys.stderr, level=logging.INFO)
-    try:
-        from ._preload import warm_mesher
-
-        warm_mesher(engines=("frod",))
-    except Exception:  # noqa: BLE001 - a spare that cannot warm up still runs its job
-        _log.warning("a spare job process could not warm up", exc_info=True)
+    # No warm-up mesh here: the fork server did that once, and meshing again in every spare
+    # cost ~12 ms of CPU per job (measured) that the running jobs need on a small machine.
     try:
         message = control.recv()
     except (EOFError, OSError):
