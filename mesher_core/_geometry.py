@@ -50,8 +50,12 @@ MAX_NAME_LENGTH = 64
 # Exact predicates evaluate products of up to four coordinate differences; beyond this
 # magnitude they could overflow, so such coordinates are refused like non-finite ones.
 COORDINATE_LIMIT = 1e100
-# ... and below this one (other than 0) they could underflow to zero and lose their sign.
+# ... and below this one (other than 0) they could underflow to zero and lose their sign:
+# such a coordinate is read as 0 when its curve spans at least FLUSH_EXTENT (it moves the
+# point by less than 1e-20 of the curve's size: rounding noise such as exp(-40 x**2) of a
+# bump); a curve smaller than that is refused, to be rescaled.
 COORDINATE_FLOOR = 1e-40
+FLUSH_EXTENT = 1e-20
 
 _NAME_PATTERN = re.compile(r"[A-Za-z_][A-Za-z0-9_.-]*")
 _TOP_FIELDS = ("format", "curves", "layers", "disconnect", "tolerance")
@@ -615,7 +619,12 @@ def _read_points(raw: Any, where: tuple, name: str) -> np.ndarray:
     # Normalise -0.0 to 0.0 so that equal coordinates are equal bit for bit.
     points += 0.0
     magnitude = np.abs(points)
-    bad = ~(magnitude <= COORDINATE_LIMIT) | ((magnitude > 0) & (magnitude < COORDINATE_FLOOR))
+    tiny = (magnitude > 0) & (magnitude < COORDINATE_FLOOR)
+    if tiny.any() and magnitude.max() >= FLUSH_EXTENT and np.isfinite(magnitude).all():
+        points[tiny] = 0.0
+        magnitude[tiny] = 0.0
+        tiny[:] = False
+    bad = ~(magnitude <= COORDINATE_LIMIT) | tiny
     if bad.any():
         index, axis = (int(i) for i in np.argwhere(bad)[0])
         value = points[index, axis]
@@ -625,7 +634,7 @@ def _read_points(raw: Any, where: tuple, name: str) -> np.ndarray:
             detail = f"coordinate {float(value)!r} exceeds the limit {COORDINATE_LIMIT:g}"
         else:
             detail = (f"coordinate {float(value)!r} is below {COORDINATE_FLOOR:g} in magnitude "
-                      "(use 0, or rescale the geometry)")
+                      f"and the curve spans less than {FLUSH_EXTENT:g} (rescale the geometry)")
         raise GeometryError(detail, pointer=_pointer(*where, "points", index, axis),
                             curve=name, point=index)
     return points

@@ -21,7 +21,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from mesher_core import Geometry, GeometryError, Layers, load_geometry
+from mesher_core import Geometry, GeometryError, Layers, generate, load_geometry
 from mesher_core._crossings_cy import first_conflict
 from mesher_core._geometry import FORMAT, _exact_sum, _signed_area
 from mesher_core.kernel._predicates_cy import orient2d_py
@@ -270,6 +270,16 @@ def test_defaults_and_normalisation() -> None:
     assert load_geometry(base_document()).layers.law == "exact"
 
 
+def test_rounding_noise_below_the_exact_range_reads_as_zero() -> None:
+    # exp(-40 (x - 1)**2) of a bump at x = 3 is 4.1e-41: finite, valid, and read as 0 (it
+    # would underflow the predicates); only a curve too small to tell it from 0 is refused
+    document = base_document()
+    curve_named(document, "body")["points"][1] = [1, 4.097e-41]
+    body = load_geometry(document).curve("body").points
+    np.testing.assert_array_equal(body, load_geometry(base_document()).curve("body").points)
+    assert generate(document).n_triangles > 0
+
+
 def test_curve_lookup() -> None:
     geometry = load_geometry(base_document())
     assert geometry.curve("wake") is geometry.curves[2]
@@ -487,7 +497,7 @@ CASES: dict[str, Case] = {
                           "/curves/2/points/1/1", "wake", 1, "not finite"),
     "beyond the exact range": Case(_replace_points("wake", [[1, 0.5], [1e300, 0.5]]),
                                    "/curves/2/points/1/0", "wake", 1, "exceeds the limit"),
-    "below the exact range": Case(_replace_points("wake", [[1, 0.5], [1.5, 1e-297]]),
+    "below the exact range": Case(_replace_points("wake", [[1e-30, 5e-31], [1.5e-30, 1e-297]]),
                                   "/curves/2/points/1/1", "wake", 1, "below 1e-40"),
     # too few points
     "closed curve of two points": Case(_replace_points("body", [[0, 0], [1, 0]]),
