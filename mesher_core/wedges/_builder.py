@@ -18,6 +18,7 @@ import numpy as np
 from .._exceptions import MeshLimitExceeded
 from .._geometry import BoundaryGraph, Geometry
 from ..kernel._cdt_cy import Triangulation
+from ..background._spacing_cy import GRADIENT_LIMIT
 from ._law import LayerLaw, longest_wall_face
 from ._strings import String, build_strings
 
@@ -32,10 +33,6 @@ RAY_SHARE_OTHER = 0.8
 THICKNESS_SLACK = 0.25
 #: A column stops where its cells would be wider than this many isotropic spacings.
 SEAM_WIDTH = 2.0
-#: The seam-width test looks the spacing up again once a column has grown by this many
-#: spacings since the last look-up (with the gradient limit of 0.25, h has changed by at
-#: most ~6 %).
-SPACING_REFRESH = 0.25
 #: Where a layer thins between close bodies, its thickness changes by at most this much per
 #: unit length along the wall: an abrupt step would leave slivers at the step's corner.
 THICKNESS_SLOPE = 0.5
@@ -150,6 +147,7 @@ def _free_distance(origins: np.ndarray, normals: np.ndarray, own: np.ndarray,
     Faces incident to the ray's own node are skipped. Nodes are handled in spatially compact
     chunks (they come in string order) against the faces near the chunk only.
     """
+    CHUNK = 64
     pts = graph.points
     a = pts[graph.segments[:, 0]]
     b = pts[graph.segments[:, 1]]
@@ -157,9 +155,9 @@ def _free_distance(origins: np.ndarray, normals: np.ndarray, own: np.ndarray,
     hi_seg = np.maximum(a, b)
     free = np.full(len(origins), np.inf)
     kind = np.zeros(len(origins), dtype=bool)
-    for start in range(0, len(origins), 256):
-        o = origins[start:start + 256]
-        n = normals[start:start + 256]
+    for start in range(0, len(origins), CHUNK):
+        o = origins[start:start + CHUNK]
+        n = normals[start:start + CHUNK]
         lo = o.min(axis=0) - reach
         hi = o.max(axis=0) + reach
         near = np.flatnonzero(np.all(hi_seg >= lo, axis=1) & np.all(lo_seg <= hi, axis=1))
@@ -173,14 +171,14 @@ def _free_distance(origins: np.ndarray, normals: np.ndarray, own: np.ndarray,
             t = (w[..., 0] * e[None, :, 1] - w[..., 1] * e[None, :, 0]) / denom
             u = (w[..., 0] * n[:, None, 1] - w[..., 1] * n[:, None, 0]) / denom
         hit = (np.abs(denom) > 0) & (t > 0) & (u >= 0) & (u <= 1)
-        mine = own[start:start + 256]
+        mine = own[start:start + CHUNK]
         hit &= (graph.segments[near, 0][None, :] != mine[:, None])
         hit &= (graph.segments[near, 1][None, :] != mine[:, None])
         t = np.where(hit, t, np.inf)
         k = np.argmin(t, axis=1)
         best = t[np.arange(len(o)), k]
-        free[start:start + 256] = best
-        kind[start:start + 256] = stretched_segment[near][k] & np.isfinite(best)
+        free[start:start + CHUNK] = best
+        kind[start:start + CHUNK] = stretched_segment[near][k] & np.isfinite(best)
     return free, kind
 
 
@@ -265,11 +263,12 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
             if spacing is not None and go.any():
                 top_width = _widths(new_pos, s.closed)
                 going = np.flatnonzero(go)
-                # h barely changes over one cell height (its gradient is limited): look it up
-                # again only where the column has moved SPACING_REFRESH * h since the last time
+                # h changes at most about GRADIENT_LIMIT per unit length: look it up again only
+                # where the test could come out otherwise with the h last looked up
                 h, seen_at = f["h"], f["h_at"]
-                stale = going[~(np.abs(f["d"][going] + v[going] - seen_at[going])
-                                <= SPACING_REFRESH * h[going])]
+                moved = np.abs(f["d"][going] + v[going] - seen_at[going])
+                lowest = h[going] - 2.0 * GRADIENT_LIMIT * moved
+                stale = going[~(top_width[going] <= SEAM_WIDTH * lowest)]
                 if len(stale):
                     h[stale] = spacing(new_pos[stale])
                     seen_at[stale] = f["d"][stale] + v[stale]

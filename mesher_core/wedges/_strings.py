@@ -10,6 +10,7 @@ to isotropy.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,19 +63,20 @@ def build_strings(geometry: Geometry, graph: BoundaryGraph,
         if (b, a) in left:
             faces.append((b, a, k))
     pts = graph.points
+    xy = pts.tolist()          # plain floats: the loops below look at one face at a time
     leaving: dict[int, list[int]] = {}
     for f, (a, _, _) in enumerate(faces):
         leaving.setdefault(a, []).append(f)
     following = {}
     for f, (a, b, _) in enumerate(faces):
-        back = np.arctan2(*(pts[a] - pts[b])[::-1])
+        back = math.atan2(xy[a][1] - xy[b][1], xy[a][0] - xy[b][0])
         best, best_turn = None, None
         for g in leaving.get(b, []):
             c = faces[g][1]
             if c == a:
                 continue  # the other side of the same wake face
-            out = np.arctan2(*(pts[c] - pts[b])[::-1])
-            clockwise = (back - out) % (2 * np.pi)
+            out = math.atan2(xy[c][1] - xy[b][1], xy[c][0] - xy[b][0])
+            clockwise = (back - out) % (2 * math.pi)
             if best_turn is None or clockwise < best_turn:
                 best, best_turn = g, clockwise
         if best is not None:
@@ -103,11 +105,13 @@ def build_strings(geometry: Geometry, graph: BoundaryGraph,
     return strings
 
 
-def _turn(pts, a, b, c) -> float:
-    """Signed turn at b from a->b to b->c in degrees; negative turns right (convex corner)."""
-    u = pts[b] - pts[a]
-    v = pts[c] - pts[b]
-    return float(np.degrees(np.arctan2(u[0] * v[1] - u[1] * v[0], u @ v)))
+def _turns(pts, nodes) -> np.ndarray:
+    """Signed turn at each node of a closed chain from the face arriving to the face leaving,
+    in degrees; negative turns right (convex corner)."""
+    p = pts[np.asarray(nodes)]
+    u = p - np.roll(p, 1, axis=0)
+    v = np.roll(p, -1, axis=0) - p
+    return np.degrees(np.arctan2(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0], (u * v).sum(axis=1)))
 
 
 def _split_at_corners(chain, closed, faces, pts) -> list[String]:
@@ -117,12 +121,10 @@ def _split_at_corners(chain, closed, faces, pts) -> list[String]:
         nodes.append(faces[chain[-1]][1])
         curves.append(faces[chain[-1]][2])
     n = len(nodes)
-    corners = []
-    for i in range(n):
-        if not closed and (i == 0 or i == n - 1):
-            continue
-        if _turn(pts, nodes[i - 1], nodes[i], nodes[(i + 1) % n]) < -CORNER_TURN_DEGREES:
-            corners.append(i)
+    convex = _turns(pts, nodes) < -CORNER_TURN_DEGREES
+    if not closed:
+        convex[0] = convex[-1] = False     # the ends are the string's ends anyway
+    corners = np.flatnonzero(convex).tolist()
     if not corners:
         return [String(np.array(nodes, dtype=np.int64), closed, np.array(curves, dtype=np.int64))]
     pieces = []
