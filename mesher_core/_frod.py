@@ -13,8 +13,7 @@ from ._geometry import Geometry
 from ._initial import initial_triangulation
 from ._mesh import Mesh
 from .background import build_background
-from .frontal import FrontalRows
-from .frontal import CLOSE_ANGLE, MAX_CLOSING_ROWS, relieve_obtuse_cells
+from .frontal import CLOSE_ANGLE, MAX_CLOSING_ROWS, FrontalRows, relieve_obtuse_cells
 from .wedges import build_wedges
 
 __all__ = ["frod_mesh", "MAX_ROWS"]
@@ -156,7 +155,6 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
             if row(True, rescan=k == 0) == 0:
                 return
 
-    lap("wedges" if wedges is not None else "initial triangulation")
     while rows.rows < MAX_ROWS and row(False) > 0:
         pass
     lap("frontal rows")

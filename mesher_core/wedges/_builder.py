@@ -33,6 +33,9 @@ RAY_SHARE_OTHER = 0.8
 THICKNESS_SLACK = 0.25
 #: A column stops where its cells would be wider than this many isotropic spacings.
 SEAM_WIDTH = 2.0
+#: Rays are cast in chunks of this many consecutive string nodes, against the faces near the
+#: chunk: small chunks keep the (chunk x faces) arrays small where nodes cluster.
+RAY_CHUNK = 64
 #: Where a layer thins between close bodies, its thickness changes by at most this much per
 #: unit length along the wall: an abrupt step would leave slivers at the step's corner.
 THICKNESS_SLOPE = 0.5
@@ -147,7 +150,6 @@ def _free_distance(origins: np.ndarray, normals: np.ndarray, own: np.ndarray,
     Faces incident to the ray's own node are skipped. Nodes are handled in spatially compact
     chunks (they come in string order) against the faces near the chunk only.
     """
-    CHUNK = 64
     pts = graph.points
     a = pts[graph.segments[:, 0]]
     b = pts[graph.segments[:, 1]]
@@ -155,9 +157,9 @@ def _free_distance(origins: np.ndarray, normals: np.ndarray, own: np.ndarray,
     hi_seg = np.maximum(a, b)
     free = np.full(len(origins), np.inf)
     kind = np.zeros(len(origins), dtype=bool)
-    for start in range(0, len(origins), CHUNK):
-        o = origins[start:start + CHUNK]
-        n = normals[start:start + CHUNK]
+    for start in range(0, len(origins), RAY_CHUNK):
+        o = origins[start:start + RAY_CHUNK]
+        n = normals[start:start + RAY_CHUNK]
         lo = o.min(axis=0) - reach
         hi = o.max(axis=0) + reach
         near = np.flatnonzero(np.all(hi_seg >= lo, axis=1) & np.all(lo_seg <= hi, axis=1))
@@ -171,14 +173,14 @@ def _free_distance(origins: np.ndarray, normals: np.ndarray, own: np.ndarray,
             t = (w[..., 0] * e[None, :, 1] - w[..., 1] * e[None, :, 0]) / denom
             u = (w[..., 0] * n[:, None, 1] - w[..., 1] * n[:, None, 0]) / denom
         hit = (np.abs(denom) > 0) & (t > 0) & (u >= 0) & (u <= 1)
-        mine = own[start:start + CHUNK]
+        mine = own[start:start + RAY_CHUNK]
         hit &= (graph.segments[near, 0][None, :] != mine[:, None])
         hit &= (graph.segments[near, 1][None, :] != mine[:, None])
         t = np.where(hit, t, np.inf)
         k = np.argmin(t, axis=1)
         best = t[np.arange(len(o)), k]
-        free[start:start + CHUNK] = best
-        kind[start:start + CHUNK] = stretched_segment[near][k] & np.isfinite(best)
+        free[start:start + RAY_CHUNK] = best
+        kind[start:start + RAY_CHUNK] = stretched_segment[near][k] & np.isfinite(best)
     return free, kind
 
 
