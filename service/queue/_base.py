@@ -300,23 +300,41 @@ class JobQueue(abc.ABC):
         """
         with self._waiters_lock:
             waiters = list(self._waiters.get(job_id, ()))
-        for loop, event, only_ends in waiters:
-            if only_ends and ended is False:
+        for entry in waiters:
+            if entry[2] and ended is False:
                 continue
-            try:
-                loop.call_soon_threadsafe(event.set)
-            except RuntimeError:
-                pass  # that loop has closed: nobody is waiting there any more
+            self._wake(entry)
 
-    async def _pause(self, job_id: str, *, only_ends: bool = False) -> None:
+    @staticmethod
+    def _wake(entry: tuple) -> None:
+        loop, event = entry[0], entry[1]
+        try:
+            loop.call_soon_threadsafe(event.set)
+        except RuntimeError:
+            pass  # that loop has closed: nobody is waiting there any more
+
+    #: Seconds between two looks of the shared poller (see :meth:`_poll_waiters`); None: no
+    #: shared poller, every waiter looks for itself every :attr:`poll_interval_s`.
+    shared_poll_interval_s: float | None = None
+    #: With the shared poller, how long a waiter sleeps at most before it looks by itself.
+    fallback_poll_s = 5.0
+
+    async def _pause(self, job_id: str, *, only_ends: bool = False,
+                     seen_version: int | None = None) -> None:
         """Sleep until :meth:`_notify` says the job changed (with ``only_ends``: in a way that
-        may have ended it), or one poll interval."""
+        may have ended it), or one poll interval.
+
+        With ``seen_version`` (the version the caller last read) and a shared poller, the
+        poller looks for changes made by other processes for every waiter at once, so the
+        waiter itself only looks again after :attr:`fallback_poll_s`.
+        """
         event = asyncio.Event()
-        entry = (asyncio.get_running_loop(), event, only_ends)
+        entry = (asyncio.get_running_loop(), event, only_ends, seen_version)
+        shared = self.shared_poll_interval_s is not None and seen_version is not None
         with self._waiters_lock:
             self._waiters.setdefault(job_id, set()).add(entry)
         try:
-            with anyio.move_on_after(self.poll_interval_s):
+            with anyio.move_on_after(self.fallback_poll_s if shared else self.poll_interval_s):
                 await event.wait()
         finally:
             with self._waiters_lock:
@@ -325,6 +343,34 @@ class JobQueue(abc.ABC):
                     entries.discard(entry)
                     if not entries:
                         del self._waiters[job_id]
+
+    def _job_versions(self, job_ids: list[str]) -> dict[str, tuple[int, bool]]:
+        """``{id: (version, terminal)}`` of the jobs that exist (for the shared poller)."""
+        raise NotImplementedError
+
+    def _poll_waiters(self, stop: threading.Event) -> None:
+        """The shared poller: every :attr:`shared_poll_interval_s`, one look at the versions of
+        every job somebody waits for, and a wake-up for each waiter whose job changed since it
+        last looked (or vanished). Changes made in this process wake waiters at once through
+        :meth:`_notify`; this catches those made by other server processes sharing the store."""
+        while not stop.wait(self.shared_poll_interval_s):
+            with self._waiters_lock:
+                waiting = {job_id: [e for e in entries if e[3] is not None]
+                           for job_id, entries in self._waiters.items()}
+            waiting = {job_id: entries for job_id, entries in waiting.items() if entries}
+            if not waiting:
+                continue
+            try:
+                versions = self._job_versions(list(waiting))
+            except Exception:  # noqa: BLE001 - the waiters' own fallback polls still work
+                continue
+            for job_id, entries in waiting.items():
+                current = versions.get(job_id)
+                for entry in entries:
+                    if current is None:
+                        self._wake(entry)  # deleted
+                    elif current[0] != entry[3] and (current[1] or not entry[2]):
+                        self._wake(entry)
 
     # Life cycle -------------------------------------------------------------------------------
     @abc.abstractmethod
@@ -484,7 +530,7 @@ class JobQueue(abc.ABC):
                 job = await anyio.to_thread.run_sync(self.get, job_id, principal)
                 if job is None or job.version != version:
                     return job
-                await self._pause(job_id)
+                await self._pause(job_id, seen_version=job.version)
         return await anyio.to_thread.run_sync(self.get, job_id, principal)
 
     async def wait_until_finished(self, job_id: str, principal: str, timeout: float, *,
@@ -502,7 +548,7 @@ class JobQueue(abc.ABC):
                         return None
                 if job.terminal:
                     return job
-                await self._pause(job_id, only_ends=True)
+                await self._pause(job_id, only_ends=True, seen_version=job.version)
                 job = None
         return await anyio.to_thread.run_sync(self.get, job_id, principal)
 

@@ -374,8 +374,10 @@ class EmbeddedJobQueue(JobQueue):
     """Jobs in ``data_dir`` (SQLite + one folder per job), run by this server's supervisor."""
 
     # This process's supervisor notifies waiters directly; polling only has to catch jobs run
-    # by the supervisors of other server processes sharing the folder.
+    # by the supervisors of other server processes sharing the folder: one shared look for
+    # every waiter (see JobQueue._poll_waiters), not one each.
     poll_interval_s = 0.25
+    shared_poll_interval_s = 0.25
 
     def __init__(self, settings: Settings) -> None:
         super().__init__(settings)
@@ -395,8 +397,20 @@ class EmbeddedJobQueue(JobQueue):
         self.store = JobStore(self.data_dir / "jobs.sqlite3")
         self.supervisor = _Supervisor(self)
         self.supervisor.start()
+        self._poller_stop = threading.Event()
+        self._poller = threading.Thread(target=self._poll_waiters, args=(self._poller_stop,),
+                                        name="frod-waiters-poll", daemon=True)
+        self._poller.start()
+
+    def _job_versions(self, job_ids: list[str]) -> dict[str, tuple[int, bool]]:
+        return self.store.versions(job_ids)
 
     def stop(self) -> None:
+        poller = getattr(self, "_poller", None)
+        if poller is not None:
+            self._poller_stop.set()
+            poller.join(timeout=5)
+            self._poller = None
         if self.supervisor is not None:
             self.supervisor.stop()
             self.supervisor = None

@@ -142,6 +142,19 @@ class JobStore:
         row = self._connection().execute(sql, args).fetchone()
         return _record(row) if row else None
 
+    def versions(self, job_ids: list[str]) -> dict[str, tuple[int, bool]]:
+        """``{id: (version, finished)}`` of those of ``job_ids`` that exist."""
+        found: dict[str, tuple[int, bool]] = {}
+        for start in range(0, len(job_ids), 500):
+            chunk = job_ids[start:start + 500]
+            rows = self._connection().execute(
+                f"SELECT id, version, status FROM jobs WHERE id IN "
+                f"({','.join('?' * len(chunk))})", chunk).fetchall()
+            for row in rows:
+                found[row["id"]] = (row["version"],
+                                    row["status"] in ("succeeded", "failed", "canceled"))
+        return found
+
     def list_jobs(self, principal: str, *, limit: int, cursor: str | None,
                   status: str | None) -> JobPage:
         """A page of jobs, newest first (keyset pagination on the insertion order)."""
