@@ -146,3 +146,52 @@ def test_a_mesh_over_the_triangle_limit_fails_cleanly(client):
     assert done["status"] == "failed"
     assert done["error"]["type"] == "/problems/mesh-limit-exceeded"
     assert done["result"] is None
+
+
+def test_every_job_runs_in_a_process_of_its_own_that_ends_with_it(client, pid_dir):
+    # Job processes are started ahead (one spare per slot, waiting for its job), but each still
+    # runs exactly one job: a crash or a timeout can only ever take that job with it.
+    pids = []
+    for index in range(4):
+        name = f"own{index}"
+        job = submit(client, square_geometry(name, "pid"), Prefer="wait=20").json()
+        assert wait_finished(client, job["id"])["status"] == "succeeded"
+        pids.append(wait_pid_file(pid_dir, name))
+    assert len(set(pids)) == len(pids), pids
+    deadline = time.monotonic() + 3
+    while any(pid_alive(pid) for pid in pids) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(pid_alive(pid) for pid in pids), "a job process outlived its job"
+
+
+def _spare_job_processes(server_pid: int) -> list[int]:
+    """Children of the server's fork server: the waiting spares, while no job runs."""
+    def children(pid: int) -> list[int]:
+        found = []
+        for entry in os.listdir("/proc"):
+            if entry.isdigit():
+                try:
+                    with open(f"/proc/{entry}/stat") as handle:
+                        if int(handle.read().rsplit(")", 1)[1].split()[1]) == pid:
+                            found.append(int(entry))
+                except (OSError, ValueError, IndexError):
+                    pass
+        return found
+
+    servers = [pid for pid in children(server_pid)
+               if "forkserver" in open(f"/proc/{pid}/cmdline").read()]
+    return [child for fork_server in servers for child in children(fork_server)]
+
+
+def test_spare_job_processes_killed_while_waiting_cost_no_job(client, server, pid_dir):
+    deadline = time.monotonic() + 10
+    spares = []
+    while len(spares) < 2 and time.monotonic() < deadline:  # one per slot (2 here)
+        spares = _spare_job_processes(server.process.pid)
+        time.sleep(0.05)
+    assert len(spares) >= 2, spares
+    for pid in spares:
+        os.kill(pid, signal.SIGKILL)
+    job = submit(client, square_geometry("after_spares", "pid"), Prefer="wait=20").json()
+    assert wait_finished(client, job["id"])["status"] == "succeeded"
+    assert wait_pid_file(pid_dir, "after_spares") not in spares
