@@ -1,0 +1,3 @@
+import numpy as np
+
+def edge_order(low: np.ndarray, high: np.ndarray, n_points: int) -> np.ndarray: ...
