@@ -27,6 +27,7 @@ import argparse
 import asyncio
 import json
 import os
+import resource
 import statistics
 import sys
 import tempfile
@@ -129,6 +130,25 @@ def _in_process_mesher_s(document: dict, engine: str, repeats: int) -> float:
     return statistics.median(times)
 
 
+_TICK = os.sysconf("SC_CLK_TCK")
+
+
+def _machine_cpu() -> tuple[int, int]:
+    """(busy, total) CPU ticks of the whole machine so far, from ``/proc/stat``."""
+    try:
+        fields = [int(v) for v in Path("/proc/stat").read_text().split("\n")[0].split()[1:]]
+    except (OSError, ValueError):
+        return 0, 0
+    idle = fields[3] + (fields[4] if len(fields) > 4 else 0)  # idle + iowait
+    return sum(fields[:8]) - idle, sum(fields[:8])
+
+
+def _own_cpu_s() -> float:
+    """CPU seconds of this process (the benchmark's clients)."""
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
+
+
 def _ms(value: float) -> str:
     return f"{value * 1000:.1f}"
 
@@ -164,7 +184,8 @@ def main(argv: list[str] | None = None) -> int:
     failed = False
     header = (f"{'backend':>8} {'slots':>5} {'clients':>7} {'done':>5} {'fail':>4} {'left':>4} "
               f"{'jobs/s':>7} {'p50 ms':>8} {'p99 ms':>8} {'ovh p50':>8} {'ovh p99':>8} "
-              f"{'slot ms/job':>11} {'job mesher':>10} {'api CPU':>7} {'job CPU':>7}")
+              f"{'slot ms/job':>11} {'job mesher':>10} {'api CPU':>7} {'job CPU':>7} "
+              f"{'clt CPU':>7} {'busy':>5} {'ours':>5}")
     lines = []
     for backend in args.backend:
         rates = {}
@@ -179,13 +200,22 @@ def main(argv: list[str] | None = None) -> int:
                             continue
                         run = _Run(backend, slots, clients)
                         before = stack.cpu_seconds()
+                        before["client"] = _own_cpu_s()
+                        machine_before = _machine_cpu()
                         asyncio.run(_drive(stack.url, body, args.engine, jobs, args.time_limit,
                                            run))
+                        machine_after = _machine_cpu()
                         time.sleep(0.3)  # let the last job processes be reaped
                         after = stack.cpu_seconds()
+                        after["client"] = _own_cpu_s()
                         # (The uncounted warm-up job of each phase is included: n + 1 jobs.)
                         run.cpu = {part: (after[part] - before[part]) / (run.done + 1)
                                    for part in after}
+                        busy, total = (b - a for a, b in zip(machine_before, machine_after))
+                        run.cpu["machine_busy"] = busy / total if total else float("nan")
+                        run.cpu["bench_share"] = (
+                            sum(after[p] - before[p] for p in after) / (total / _TICK)
+                            if total else float("nan"))
                         phases.append(run)
                 finally:
                     stack.stop()
@@ -204,6 +234,9 @@ def main(argv: list[str] | None = None) -> int:
                     "slot_s_per_job": slots / run.rate if run.rate else float("nan"),
                     "api_cpu_s_per_job": run.cpu.get("api", float("nan")),
                     "job_cpu_s_per_job": run.cpu.get("jobs", float("nan")),
+                    "client_cpu_s_per_job": run.cpu.get("client", float("nan")),
+                    "machine_busy": run.cpu.get("machine_busy", float("nan")),
+                    "benchmark_share_of_machine": run.cpu.get("bench_share", float("nan")),
                     "median_job_mesher_s": statistics.median(run.mesher_s) if run.done
                     else float("nan")}
                 report["runs"].append(figures)
@@ -215,7 +248,9 @@ def main(argv: list[str] | None = None) -> int:
                              f"{_ms(f['slot_s_per_job']):>11} "
                              f"{_ms(f['median_job_mesher_s']):>10} "
                              f"{_ms(f['api_cpu_s_per_job']):>7} "
-                             f"{_ms(f['job_cpu_s_per_job']):>7}")
+                             f"{_ms(f['job_cpu_s_per_job']):>7} "
+                             f"{_ms(f['client_cpu_s_per_job']):>7} "
+                             f"{f['machine_busy']:>5.0%} {f['benchmark_share_of_machine']:>5.0%}")
                 print(lines[-1], flush=True)
                 for failure in sorted(set(run.failures))[:5]:
                     print(f"      failure: {failure}")
@@ -231,7 +266,9 @@ def main(argv: list[str] | None = None) -> int:
     print("ms; ovh = submit-to-downloaded minus the in-process mesher time (and, with many "
           "clients, minus the time queued); slot ms/job = slots / jobs/s; api/job CPU = CPU "
           "time per job of the server process / of the job processes (fork server or RQ "
-          "workers); load average at the start: %.2f, at the end: %.2f"
+          "workers) / of the clients; busy = the machine's CPUs busy during the phase, ours = "
+          "the part of all CPU time the benchmark used; load average at the start: %.2f, at "
+          "the end: %.2f"
           % (load_at_start, os.getloadavg()[0]))
     print(header)
     for line in lines:

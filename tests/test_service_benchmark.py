@@ -41,17 +41,18 @@ def test_every_benchmark_job_succeeds(figures):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "measured p50 overhead 45-80 ms with 1 slot (naca0012-euler meshes in 17-21 ms in-process; "
-    "the job process adds the quality report ~4 ms, MSH 4.1 ~4 ms, two fsyncs, fresh-process "
-    "page faults and CPU contention; the API ~10 ms of CPU per job), on the 2-core machine "
-    "shared with other agents (load average 3-6 during the runs)"))
+    "measured p50 overhead 37-80 ms with 1 slot (naca0012-euler meshes in 17-22 ms in-process, "
+    "25-30 ms in a job process of the loaded machine; the job adds the geometry load ~2.5 ms, "
+    "the quality report ~5 ms, packing ~1.5 ms, MSH 4.1 ~3.5 ms and two fsyncs; the API ~11 ms "
+    "of CPU per job), with the 2 cores 96-99% busy and shared with other agents"))
 def test_service_overhead_p50_is_at_most_20_ms(figures):
     assert _run(figures, 1, 1)["overhead_p50_s"] <= 0.020
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "measured 1.03x-1.51x (2 slots / 1 slot, 20 clients) with the machine's 2 cores shared with "
-    "other agents (load average 3-6); the CPU per job (API ~11 ms, job process ~45 ms) would "
-    "allow more on an otherwise idle machine"))
+    "measured 0.93x-1.51x (2 slots / 1 slot, 20 clients): the machine's 2 cores were 96-99% "
+    "busy in every phase and the benchmark got only 50-57% of them (other agents' work); per "
+    "job it used ~11 ms of server CPU, ~45-50 ms in the job process and ~6 ms in the clients, "
+    "so two idle cores would allow ~1.8x of the one-slot 18 jobs/s, not shown here"))
 def test_two_job_slots_give_at_least_1_7_times_the_throughput_of_one(figures):
     assert _run(figures, 2, 20)["jobs_per_s"] >= 1.7 * _run(figures, 1, 20)["jobs_per_s"]
