@@ -271,6 +271,25 @@ def _write_converted(mesh: Any, fmt: str, target: Path, checksum_file: Path) -> 
         raise
 
 
+class _Waiter:
+    """One coroutine waiting for news of a job (see :meth:`JobQueue._pause`)."""
+
+    __slots__ = ("loop", "event", "only_ends", "seen_version", "record")
+
+    def __init__(self, loop: asyncio.AbstractEventLoop, only_ends: bool,
+                 seen_version: int | None) -> None:
+        self.loop = loop
+        self.event = asyncio.Event()
+        self.only_ends = only_ends
+        self.seen_version = seen_version
+        self.record: JobRecord | None = None
+
+
+def _owned(job: JobRecord | None, principal: str) -> JobRecord | None:
+    """``job`` if it belongs to ``principal`` (what :meth:`JobQueue.get` would return)."""
+    return job if job is not None and job.principal == principal else None
+
+
 class JobQueue(abc.ABC):
     """Stores meshing jobs and runs them.
 
@@ -287,29 +306,36 @@ class JobQueue(abc.ABC):
     def __init__(self, settings: Settings) -> None:
         self.settings = settings
         self._convert_lock = threading.Lock()
-        self._waiters: dict[str, set[tuple[asyncio.AbstractEventLoop, asyncio.Event]]] = {}
+        self._waiters: dict[str, set[_Waiter]] = {}
         self._waiters_lock = threading.Lock()
         self._open_streams = 0
         self._streams_lock = threading.Lock()
 
-    def _notify(self, job_id: str, *, ended: bool | None = None) -> None:
+    def _notify(self, job_id: str, *, ended: bool | None = None,
+                record: JobRecord | None = None) -> None:
         """Wake whoever waits for a change of this job (callable from any thread).
 
         ``ended`` says whether the change ended the job (False: progress or a start, which
-        waiters for the end need not look at; None: cannot tell).
+        waiters for the end need not look at; None: cannot tell). ``record``: the job as it is
+        now, handed to the waiters so they need not read it again.
         """
         with self._waiters_lock:
             waiters = list(self._waiters.get(job_id, ()))
-        for entry in waiters:
-            if entry[2] and ended is False:
+        for waiter in waiters:
+            if waiter.only_ends and ended is False:
                 continue
-            self._wake(entry)
+            self._wake(waiter, record)
 
     @staticmethod
-    def _wake(entry: tuple) -> None:
-        loop, event = entry[0], entry[1]
+    def _wake(waiter: "_Waiter", record: JobRecord | None = None) -> None:
+        def wake() -> None:
+            if record is not None and (waiter.record is None
+                                       or record.version >= waiter.record.version):
+                waiter.record = record
+            waiter.event.set()
+
         try:
-            loop.call_soon_threadsafe(event.set)
+            waiter.loop.call_soon_threadsafe(wake)
         except RuntimeError:
             pass  # that loop has closed: nobody is waiting there any more
 
@@ -320,29 +346,30 @@ class JobQueue(abc.ABC):
     fallback_poll_s = 5.0
 
     async def _pause(self, job_id: str, *, only_ends: bool = False,
-                     seen_version: int | None = None) -> None:
+                     seen_version: int | None = None) -> JobRecord | None:
         """Sleep until :meth:`_notify` says the job changed (with ``only_ends``: in a way that
-        may have ended it), or one poll interval.
+        may have ended it), or one poll interval; the job as the notification had it, if it
+        came with it (None: read it again).
 
         With ``seen_version`` (the version the caller last read) and a shared poller, the
         poller looks for changes made by other processes for every waiter at once, so the
         waiter itself only looks again after :attr:`fallback_poll_s`.
         """
-        event = asyncio.Event()
-        entry = (asyncio.get_running_loop(), event, only_ends, seen_version)
+        waiter = _Waiter(asyncio.get_running_loop(), only_ends, seen_version)
         shared = self.shared_poll_interval_s is not None and seen_version is not None
         with self._waiters_lock:
-            self._waiters.setdefault(job_id, set()).add(entry)
+            self._waiters.setdefault(job_id, set()).add(waiter)
         try:
             with anyio.move_on_after(self.fallback_poll_s if shared else self.poll_interval_s):
-                await event.wait()
+                await waiter.event.wait()
         finally:
             with self._waiters_lock:
                 entries = self._waiters.get(job_id)
                 if entries is not None:
-                    entries.discard(entry)
+                    entries.discard(waiter)
                     if not entries:
                         del self._waiters[job_id]
+        return waiter.record
 
     def _job_versions(self, job_ids: list[str]) -> dict[str, tuple[int, bool]]:
         """``{id: (version, terminal)}`` of the jobs that exist (for the shared poller)."""
@@ -355,7 +382,7 @@ class JobQueue(abc.ABC):
         :meth:`_notify`; this catches those made by other server processes sharing the store."""
         while not stop.wait(self.shared_poll_interval_s):
             with self._waiters_lock:
-                waiting = {job_id: [e for e in entries if e[3] is not None]
+                waiting = {job_id: [w for w in entries if w.seen_version is not None]
                            for job_id, entries in self._waiters.items()}
             waiting = {job_id: entries for job_id, entries in waiting.items() if entries}
             if not waiting:
@@ -366,11 +393,12 @@ class JobQueue(abc.ABC):
                 continue
             for job_id, entries in waiting.items():
                 current = versions.get(job_id)
-                for entry in entries:
+                for waiter in entries:
                     if current is None:
-                        self._wake(entry)  # deleted
-                    elif current[0] != entry[3] and (current[1] or not entry[2]):
-                        self._wake(entry)
+                        self._wake(waiter)  # deleted
+                    elif current[0] != waiter.seen_version and (current[1]
+                                                                or not waiter.only_ends):
+                        self._wake(waiter)
 
     # Life cycle -------------------------------------------------------------------------------
     @abc.abstractmethod
@@ -526,11 +554,13 @@ class JobQueue(abc.ABC):
                               timeout: float) -> JobRecord | None:
         """The job once its version differs from ``version`` or ``timeout`` s have passed."""
         with anyio.move_on_after(timeout):
+            job = None
             while True:
-                job = await anyio.to_thread.run_sync(self.get, job_id, principal)
+                if job is None or job.version == version:
+                    job = await anyio.to_thread.run_sync(self.get, job_id, principal)
                 if job is None or job.version != version:
                     return job
-                await self._pause(job_id, seen_version=job.version)
+                job = _owned(await self._pause(job_id, seen_version=job.version), principal)
         return await anyio.to_thread.run_sync(self.get, job_id, principal)
 
     async def wait_until_finished(self, job_id: str, principal: str, timeout: float, *,
@@ -548,8 +578,8 @@ class JobQueue(abc.ABC):
                         return None
                 if job.terminal:
                     return job
-                await self._pause(job_id, only_ends=True, seen_version=job.version)
-                job = None
+                job = _owned(await self._pause(job_id, only_ends=True,
+                                               seen_version=job.version), principal)
         return await anyio.to_thread.run_sync(self.get, job_id, principal)
 
     async def events(self, job_id: str, principal: str, *, since_version: int = 0,

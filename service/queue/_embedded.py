@@ -247,7 +247,7 @@ class _Supervisor:
                     now - job.progress_written_at >= self.progress_interval_s:
                 self.store.update_progress(job.job_id, self.owner, job.attempt,
                                            job.pending_progress)
-                self.queue._notify(job.job_id, ended=False)
+                self.queue._notify(job.job_id, ended=False, record=self.store.get(job.job_id))
                 job.pending_progress = None
                 job.progress_written_at = now
         if now - self._last_lease >= self.lease_renew_s:
@@ -346,7 +346,8 @@ class _Supervisor:
             result = {"summary": outcome.summary, "files": outcome.files}
         self.store.finish(job.job_id, outcome.status, owner=self.owner, attempt=job.attempt,
                           error=outcome.error, result=result, progress=outcome.progress)
-        self.queue._notify(job.job_id, ended=True)
+        # The job as stored now goes with the news: waiters need not read it again.
+        self.queue._notify(job.job_id, ended=True, record=self.store.get(job.job_id))
         del self.running[job.job_id]
 
     def _start_claimed(self) -> None:
@@ -367,7 +368,7 @@ class _Supervisor:
                 self.queue._notify(job_id, ended=True)
                 continue
             self.running[job_id] = _RunningJob(job_id=job_id, attempt=attempt, process=process)
-            self.queue._notify(job_id, ended=False)
+            self.queue._notify(job_id, ended=False, record=self.store.get(job_id))
 
 
 class EmbeddedJobQueue(JobQueue):
