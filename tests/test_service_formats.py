@@ -1,5 +1,5 @@
 """The files the service serves are written through the compiled table formatter
-(``mesher_core.io._text_cy``: ``%d``/``%r`` rows in C, floats by Ryu's shortest digits): they
+(``mesher_core.io._text_cy``: ``%d``/``%r`` rows in C, floats by CPython's repr conversion): they
 must be byte for byte what the writers' pure Python ``%`` formatting writes, for every text
 format, and every float must be spelled as ``repr`` spells it.
 """
@@ -7,12 +7,9 @@ format, and every float must be spelled as ``repr`` spells it.
 from __future__ import annotations
 
 import io
-import struct
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 import mesher_core
 from mesher_core.io import _text, mesh_to_bytes
@@ -67,20 +64,7 @@ def test_special_values_and_mixed_columns_match_python(monkeypatch):
         assert buffer_fast.getvalue() == buffer_slow.getvalue(), template
 
 
-@settings(max_examples=3000, deadline=None)
-@given(st.integers(min_value=0, max_value=2**64 - 1))
-def test_ryu_digits_are_repr_for_any_double(bits):
-    value = struct.unpack("<d", struct.pack("<Q", bits))[0]
-    assert text_cy.float_repr(value) == repr(value)
-
-
-@settings(max_examples=2000, deadline=None)
-@given(st.floats(allow_nan=False, allow_infinity=False))
-def test_ryu_digits_are_repr_for_drawn_floats(value):
-    assert text_cy.float_repr(value) == repr(value)
-
-
-def test_ryu_digits_are_repr_for_a_million_random_doubles():
+def test_compiled_rows_spell_a_million_random_doubles_as_repr():
     rng = np.random.default_rng(20261212)
     bits = rng.integers(0, 2**63, 300_000, dtype=np.uint64) * 2 + rng.integers(0, 2, 300_000,
                                                                                  dtype=np.uint64)
