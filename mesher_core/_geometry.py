@@ -560,9 +560,9 @@ def _read_disconnect(raw: Any, names: set[str]) -> tuple[tuple[str, str], ...]:
                 raise GeometryError(f"a disconnect entry must name curves, got "
                                     f"{_short(name)}", pointer=_pointer(*where, position))
             if name not in names:
+                # no `curve`: that field names a curve of the document, and this one is not
                 raise GeometryError(f"disconnect names unknown curve {_short(name)}",
-                                    pointer=_pointer(*where, position),
-                                    curve=name if _valid_name(name) else None)
+                                    pointer=_pointer(*where, position))
         if pair[0] == pair[1]:
             raise GeometryError(f"disconnect pairs curve {pair[0]!r} with itself",
                                 pointer=_pointer(*where), curve=pair[0])

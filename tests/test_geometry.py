@@ -536,7 +536,7 @@ CASES: dict[str, Case] = {
                           "longer than 64 characters"),
     # disconnect
     "disconnect unknown curve": Case(_set(("disconnect",), [["body", "flap"]]),
-                                     "/disconnect/0/1", "flap", None,
+                                     "/disconnect/0/1", None, None,
                                      "disconnect names unknown curve 'flap'"),
     "disconnect same curve": Case(_set(("disconnect",), [["body", "body"]]), "/disconnect/0",
                                   "body", None, "with itself"),
