@@ -9,7 +9,7 @@ STAMP := $(VENV)/.frod-installed
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet --upgrade pip setuptools
 
 # Editable install: builds the Cython kernels in place and puts the `frod` command into .venv/bin.
 $(STAMP): $(PY) $(SOURCES)
