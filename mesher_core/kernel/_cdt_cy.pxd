@@ -95,3 +95,4 @@ cdef class Triangulation:
     # appended last: the vtable offsets of the methods above stay as they were
     cdef bint flips_flat_onto(self, int t, int i, int v) noexcept nogil
     cdef void relegalize_after_refusal(self, int v, int n_touched) noexcept nogil
+    cdef int queue_edges(self, int k, int t) noexcept nogil

@@ -795,14 +795,8 @@ cdef class Triangulation:
         for i in range(n_touched):
             t = self.cavity[i]
             if not (self.tf[t] & T_DEAD):
-                self.queue[k] = 3 * t
-                self.queue[k + 1] = 3 * t + 1
-                self.queue[k + 2] = 3 * t + 2
-                k += 3
-        self.queue[k] = 3 * ta
-        self.queue[k + 1] = 3 * ta + 1
-        self.queue[k + 2] = 3 * ta + 2
-        self.legalize(k + 3)
+                k = self.queue_edges(k, t)
+        self.legalize(self.queue_edges(k, ta))
         return 0
 
     cdef bint flips_flat_onto(self, int t, int i, int v) noexcept nogil:
@@ -816,6 +810,13 @@ cdef class Triangulation:
         return (self.orient_v(p, w, b) > 0.0 and self.orient_v(p, v, w) == 0.0
                 and self.strictly_between(p, w, self.xy[2 * v], self.xy[2 * v + 1]))
 
+    cdef int queue_edges(self, int k, int t) noexcept nogil:
+        """Put t's three edges on the flip queue at k (room reserved); returns the next k."""
+        self.queue[k] = 3 * t
+        self.queue[k + 1] = 3 * t + 1
+        self.queue[k + 2] = 3 * t + 2
+        return k + 3
+
     cdef void relegalize_after_refusal(self, int v, int n_touched) noexcept nogil:
         """A removal refused after some of its flips: Lawson flips over the triangles they made
         and v's fan, so that the triangulation is Delaunay again (v stays)."""
@@ -826,16 +827,10 @@ cdef class Triangulation:
         for i in range(n_touched):
             t = self.cavity[i]
             if not (self.tf[t] & T_DEAD):
-                self.queue[k] = 3 * t
-                self.queue[k + 1] = 3 * t + 1
-                self.queue[k + 2] = 3 * t + 2
-                k += 3
+                k = self.queue_edges(k, t)
         t = t0
         while True:
-            self.queue[k] = 3 * t
-            self.queue[k + 1] = 3 * t + 1
-            self.queue[k + 2] = 3 * t + 2
-            k += 3
+            k = self.queue_edges(k, t)
             i = 0 if self.tv[3 * t] == v else (1 if self.tv[3 * t + 1] == v else 2)
             t = self.tn[3 * t + nxt(i)] // 3
             guard += 1
@@ -1211,10 +1206,7 @@ cdef class Triangulation:
             t = ids[i]
             if 0 <= t < self.nt and not (self.tf[t] & T_DEAD):
                 self.tf[t] &= ~T_PROTECTED
-                self.queue[k] = 3 * t
-                self.queue[k + 1] = 3 * t + 1
-                self.queue[k + 2] = 3 * t + 2
-                k += 3
+                k = self.queue_edges(k, t)
         self.legalize(k)
 
     def _set_protected(self, triangles, bint on):
