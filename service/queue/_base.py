@@ -6,6 +6,7 @@ import abc
 import asyncio
 import base64
 import binascii
+import contextlib
 import errno
 import hashlib
 import json
@@ -208,6 +209,22 @@ def fingerprint_request(document: Mapping[str, Any], engine: str) -> str:
     return hashlib.sha256(canonical.encode("utf-8")).hexdigest()
 
 
+@contextlib.contextmanager
+def _temporary_beside(path: Path):
+    """A new temporary file in ``path``'s folder, as ``(fd, name)``: the caller writes it and
+    moves it into place; if anything fails first, it is removed."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        yield fd, tmp
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
 def write_atomically(path: Path, data: bytes, *, durable: bool = True) -> str:
     """Write ``data`` to ``path`` so readers see the old file or the new one, never a part.
 
@@ -215,21 +232,13 @@ def write_atomically(path: Path, data: bytes, *, durable: bool = True) -> str:
     power failure may then leave them empty or damaged, which their checksum tells).
     Returns the SHA-256 of ``data``.
     """
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
+    with _temporary_beside(path) as (fd, tmp):
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)
             handle.flush()
             if durable:
                 os.fsync(handle.fileno())
         os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
     return hashlib.sha256(data).hexdigest()
 
 
@@ -252,9 +261,7 @@ def _matches_checksum_file(path: Path, checksum_file: Path) -> bool:
 
 def _write_converted(mesh: Any, fmt: str, target: Path, checksum_file: Path) -> None:
     """Write ``mesh`` as ``fmt`` to ``target`` atomically, then its checksum beside it."""
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    try:
+    with _temporary_beside(target) as (fd, tmp):
         with os.fdopen(fd, "wb") as handle:
             mesher_core.write_mesh(mesh, handle, fmt)
             handle.flush()
@@ -263,12 +270,6 @@ def _write_converted(mesh: Any, fmt: str, target: Path, checksum_file: Path) -> 
         # and waits for this conversion, never the other way round.
         write_atomically(checksum_file, _sha256_of(Path(tmp)).encode("ascii"))
         os.replace(tmp, target)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
 
 
 class _Waiter:
