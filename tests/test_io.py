@@ -403,3 +403,35 @@ def test_large_mesh_writes_every_format(make_grid_mesh):
             _assert_same_mesh(read_json_mesh(data), mesh)
         elif fmt.startswith("msh"):
             assert data.count(b"\n") > mesh.n_points + mesh.n_triangles
+
+
+def test_text_formats_keep_every_coordinate_bit_for_bit(make_grid_mesh):
+    """The text writers format floats with orjson's shortest round-trip text: any double,
+    tiny, huge or subnormal, reads back as the same double (Python's float, as Gmsh's and VTK's
+    strtod do)."""
+    rng = np.random.default_rng(11)
+    xs = np.sort(rng.random(40) * 10.0 ** rng.integers(-300, 300, 40))
+    xs = np.unique(np.r_[5e-324, 2.2250738585072014e-308, 1e-5, 0.1, 1 / 3, xs, 1.7e308])
+    ys = np.sort(rng.standard_normal(3)) * 1e-7
+    mesh = make_grid_mesh(xs, ys)
+    text = mesh_to_bytes(mesh, "msh22").decode()
+    nodes = text.split("$Nodes\n")[1].split("$EndNodes")[0].splitlines()[1:]
+    read = np.array([[float(v) for v in line.split()[1:3]] for line in nodes])
+    assert read.tobytes() == mesh.points.tobytes()
+    assert "nan" not in text and "null" not in text
+
+
+def test_compiled_rows_fall_back_to_repr_for_values_json_cannot_hold():
+    from mesher_core.io._text_cy import format_rows
+
+    floats = np.array([[1e-5, np.nan], [np.inf, -0.0]])
+    ints = np.array([[1], [2]], dtype=np.int64)
+    args = ([b"", b" ", b" ", b"\n"], np.array([0, 1, 1], dtype=np.int8),
+            np.array([0, 0, 1], dtype=np.intp), ints, floats)
+    import orjson
+
+    fast = format_rows(*args, orjson.dumps(floats, option=orjson.OPT_SERIALIZE_NUMPY))
+    assert fast == b"1 0.00001 nan\n2 inf -0.0\n"
+    assert format_rows(*args) == b"1 1e-05 nan\n2 inf -0.0\n"
+    with pytest.raises(ValueError):
+        format_rows(*args, b"[[1.0]]")

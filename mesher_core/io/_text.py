@@ -7,9 +7,12 @@ mesh formats in about a second per format. Floats use ``%r`` (shortest repr), wh
 bit for bit.
 
 Templates whose conversions are all ``%d`` and ``%r`` over integer and float columns go
-through :mod:`mesher_core.io._text_cy` instead, which writes the very same bytes in C without a
-Python object per number (several times faster); anything else, or a build without the compiled
-module, takes the ``%`` path.
+through :mod:`mesher_core.io._text_cy` instead, which writes the rows in C without a Python
+object per number (several times faster); anything else, or a build without the compiled
+module, takes the ``%`` path. There the floats are formatted first, all at once, by orjson: its
+shortest round-trip text is ten times faster than ``repr``'s and reads back bit for bit too,
+but spells some numbers differently (``0.00001`` and ``2.5e-7`` for repr's ``1e-05`` and
+``2.5e-07``).
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import re
 from typing import BinaryIO, Sequence
 
 import numpy as np
+import orjson
 
 try:
     from ._text_cy import format_rows as _format_rows_c
@@ -151,7 +155,10 @@ def write_rows(stream: BinaryIO, row_template: str, columns: Sequence[np.ndarray
                       for column in columns]
             plan = _compiled_plan(row_template, blocks)
         if plan is not None:
-            data = _format_rows_c(*plan)
+            floats = plan[4]
+            float_text = (orjson.dumps(floats, option=orjson.OPT_SERIALIZE_NUMPY)
+                          if floats.shape[1] else None)
+            data = _format_rows_c(*plan, float_text)
             if last:
                 data += (last_row_template % tuple(_python_rows(columns, stop - 1, stop))
                          ).encode("ascii")

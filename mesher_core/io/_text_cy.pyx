@@ -1,10 +1,13 @@
 # cython: language_level=3
 """C formatting of numeric tables for :mod:`mesher_core.io._text`.
 
-``format_rows`` writes the same bytes as Python's ``template % values`` for templates whose
-conversions are ``%d`` (integers) and ``%r`` (floats by their shortest repr, or integers),
-without making a Python object per number: floats go through CPython's own shortest-repr
-conversion, ``PyOS_double_to_string``, the one ``repr`` uses.
+``format_rows`` writes what Python's ``template % values`` would for templates whose
+conversions are ``%d`` (integers) and ``%r`` (floats by a shortest round-trip text, or
+integers), without making a Python object per number. Floats come either already formatted,
+as the tokens of a JSON array orjson wrote (a Ryu-class shortest round-trip conversion, about
+ten times faster than ``repr``'s), or through CPython's own ``PyOS_double_to_string``, the one
+``repr`` uses: for a value orjson wrote as ``null`` (a NaN or an infinity), or when no text is
+given.
 """
 
 from libc.string cimport memcpy
@@ -47,13 +50,30 @@ cdef inline Py_ssize_t _write_int(char* out, long long value) noexcept nogil:
     return i
 
 
+cdef inline bint _separator(unsigned char byte) noexcept nogil:
+    return byte == 44 or byte == 91 or byte == 93 or byte == 32  # , [ ] space
+
+
+cdef inline Py_ssize_t _write_repr(char* out, double value) except -1:
+    cdef char* text = PyOS_double_to_string(value, b'r', 0, Py_DTSF_ADD_DOT_0, NULL)
+    cdef Py_ssize_t length = 0
+    while text[length]:
+        length += 1
+    memcpy(out, text, length)
+    PyMem_Free(text)
+    return length
+
+
 def format_rows(list literals, const signed char[:] kinds, const Py_ssize_t[:] index,
-                const long long[:, :] ints, const double[:, :] floats):
+                const long long[:, :] ints, const double[:, :] floats,
+                const unsigned char[:] float_text=None):
     """The text of ``ints.shape[0]`` rows (or ``floats.shape[0]``), as bytes.
 
     Row template: ``literals[0]``, conversion 0, ``literals[1]``, ..., conversion ``k - 1``,
     ``literals[k]``. Conversion ``c`` writes ``ints[row, index[c]]`` in decimal when
-    ``kinds[c] == 0``, ``repr(floats[row, index[c]])`` when ``kinds[c] == 1``.
+    ``kinds[c] == 0``, and ``floats[row, index[c]]`` when ``kinds[c] == 1``: the next token
+    of ``float_text`` when it is given (``orjson.dumps(floats)`` with NumPy arrays allowed;
+    the float conversions of a row must then take the columns in order), else its repr.
     """
     cdef Py_ssize_t n_conv = kinds.shape[0]
     if len(literals) != n_conv + 1 or index.shape[0] != n_conv:
@@ -77,6 +97,18 @@ def format_rows(list literals, const signed char[:] kinds, const Py_ssize_t[:] i
             width += FLOAT_WIDTH
         else:
             raise ValueError("conversion kinds are 0 (integer) or 1 (float)")
+    cdef Py_ssize_t next_column = 0
+    if float_text is not None:
+        for c in range(n_conv):
+            if kinds[c] == 1:
+                if index[c] != next_column:
+                    raise ValueError("with float_text, the float columns are taken in order")
+                next_column += 1
+        if next_column != floats.shape[1]:
+            raise ValueError("with float_text, every float column is written once per row")
+    cdef Py_ssize_t text_pos = 0, text_end = 0, token
+    if float_text is not None:
+        text_end = float_text.shape[0]
     # Literal pointers and lengths, so the row loop touches no Python object.
     cdef Py_ssize_t n_lit = n_conv + 1
     cdef bytes pointers_owner = PyBytes_FromStringAndSize(NULL, n_lit * sizeof(char*))
@@ -88,8 +120,6 @@ def format_rows(list literals, const signed char[:] kinds, const Py_ssize_t[:] i
         lit_len[c] = len(encoded[c])
     cdef bytes result = PyBytes_FromStringAndSize(NULL, n_rows * (literal_bytes + width))
     cdef char* out = PyBytes_AS_STRING(result)
-    cdef char* text
-    cdef Py_ssize_t length
     cdef double value
     for row in range(n_rows):
         for c in range(n_conv):
@@ -98,15 +128,21 @@ def format_rows(list literals, const signed char[:] kinds, const Py_ssize_t[:] i
                 pos += lit_len[c]
             if kinds[c] == 0:
                 pos += _write_int(out + pos, ints[row, index[c]])
+            elif float_text is None:
+                pos += _write_repr(out + pos, floats[row, index[c]])
             else:
-                value = floats[row, index[c]]
-                text = PyOS_double_to_string(value, b'r', 0, Py_DTSF_ADD_DOT_0, NULL)
-                length = 0
-                while text[length]:
-                    length += 1
-                memcpy(out + pos, text, length)
-                PyMem_Free(text)
-                pos += length
+                while text_pos < text_end and _separator(float_text[text_pos]):
+                    text_pos += 1
+                token = text_pos
+                while text_pos < text_end and not _separator(float_text[text_pos]):
+                    text_pos += 1
+                if text_pos == token or text_pos - token > FLOAT_WIDTH:
+                    raise ValueError("float_text does not hold one number per float value")
+                if float_text[token] == 110:  # 'n': null, a value JSON cannot hold
+                    pos += _write_repr(out + pos, floats[row, index[c]])
+                else:
+                    memcpy(out + pos, &float_text[token], text_pos - token)
+                    pos += text_pos - token
         if lit_len[n_conv]:
             memcpy(out + pos, lit_ptr[n_conv], lit_len[n_conv])
             pos += lit_len[n_conv]
