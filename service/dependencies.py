@@ -1,4 +1,8 @@
-"""FastAPI dependencies: the settings, the job queue, the caller's identity, the job id."""
+"""FastAPI dependencies: the settings, the job queue, the caller's identity, the job id.
+
+They are ``async def`` because none of them blocks: FastAPI runs a plain ``def`` dependency in
+its thread pool, and those hand-offs were a tenth of the server's CPU time per job.
+"""
 
 from __future__ import annotations
 
@@ -39,12 +43,12 @@ _bearer = HTTPBearer(auto_error=False, description="API key, required only when 
                      "key may only read (GET).")
 
 
-def get_settings(request: Request) -> Settings:
+async def get_settings(request: Request) -> Settings:
     """The settings the app was created with."""
     return request.app.state.settings
 
 
-def get_queue(request: Request) -> JobQueue:
+async def get_queue(request: Request) -> JobQueue:
     """The app's job queue."""
     return request.app.state.queue
 
@@ -102,7 +106,7 @@ def get_principal(settings: SettingsDep, credentials: Annotated[
     return authenticate(settings, credentials).principal
 
 
-def get_request_principal(request: Request, settings: SettingsDep, credentials: Annotated[
+async def get_request_principal(request: Request, settings: SettingsDep, credentials: Annotated[
         HTTPAuthorizationCredentials | None, Depends(_bearer)]) -> str:
     """:func:`get_principal`, and a read-only key may only make safe (reading) requests.
 
@@ -125,7 +129,7 @@ def get_request_principal(request: Request, settings: SettingsDep, credentials: 
 PrincipalDep = Annotated[str, Depends(get_request_principal)]
 
 
-def get_job_id(job_id: Annotated[str, Path(description="Job id (22 URL-safe characters).",
+async def get_job_id(job_id: Annotated[str, Path(description="Job id (22 URL-safe characters).",
                                            examples=["Vx3jP0a6XkQWw8c0sQ2ZJg"])]) -> str:
     """The job id of the path, if well formed; anything else is a missing job (404)."""
     if not JOB_ID_PATTERN.fullmatch(job_id):
