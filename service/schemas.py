@@ -83,6 +83,8 @@ class JobResult(BaseModel):
     points: int
     triangles: int
     mesher_s: float = Field(description="Wall time spent inside the meshing engine.")
+    tolerance: float | None = Field(None, description="The geometry's spacing tolerance `a`, "
+                                    "which sets the bounds of the report's certificate.")
 
 
 class JobLinks(BaseModel):

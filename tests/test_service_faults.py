@@ -190,6 +190,12 @@ def test_embedded_damaged_download_cache_is_rebuilt_never_served(tmp_path):
             assert again.status_code == 200 and again.content == first.content
             cached.unlink()
             assert client.get(job["links"]["mesh"]["vtk"]).content == first.content
+            # The quality report is measured once, kept the same way, and rebuilt if damaged.
+            report = client.get(job["links"]["report"])
+            assert report.status_code == 200 and report.json()["counts"]["triangles"] > 0
+            kept = cached.with_name("report.json")
+            kept.write_bytes(kept.read_bytes().replace(b"1", b"2", 1))
+            assert client.get(job["links"]["report"]).json() == report.json()
     finally:
         server.stop()
 
@@ -421,14 +427,12 @@ def test_rq_damaged_results_are_refused_or_rebuilt_never_served(rq):
         cached = rq.server.data_dir / "rq-cache" / job["id"] / "mesh.vtk"
         cached.write_bytes(cached.read_bytes()[: len(vtk.content) // 2])
         assert client.get(job["links"]["mesh"]["vtk"]).content == vtk.content
-        # A damaged stored result is refused.
-        mesh_key, report_key = (f"faults:result:{job['id']}:1:{name}" for name in
-                                ("mesh", "report"))
+        # A damaged stored result is refused, and so is the report measured from it.
+        mesh_key = f"faults:result:{job['id']}:1:mesh"
         stored = bytearray(connection.get(mesh_key))
         stored[len(stored) // 2] ^= 0x01
         connection.set(mesh_key, bytes(stored))
         assert_problem(client.get(job["links"]["mesh"]["vtu"]), 500, "result-corrupted")
-        connection.set(report_key, connection.get(report_key).replace(b"1", b"2", 1))
         assert_problem(client.get(job["links"]["report"]), 500, "result-corrupted")
         connection.delete(mesh_key)
         assert_problem(client.get(job["links"]["mesh"]["su2"]), 500, "result-corrupted")

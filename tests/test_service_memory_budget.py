@@ -51,12 +51,13 @@ def test_a_job_over_its_memory_budget_fails_with_the_reason(tmp_path):
 
     job_dir = tmp_path / "job"
     job_dir.mkdir()
-    # about 1.2e7 triangles: far more than 1500 MiB of address space holds. A fresh process
-    # (spawn), as the service's job processes are: a fork of this test process would inherit
-    # its address space, already large after the other tests.
+    # About 5.9e6 triangles: the mesher needs about 1.2 GB for them, far more than 600 MiB of
+    # address space holds (a job process starts at ~180 MiB). A fresh process (spawn), as the
+    # service's job processes are: a fork of this test process would inherit its address
+    # space, already large after the other tests.
     (job_dir / "geometry.json").write_text(json.dumps(_disc(1.0, 5000)))
     process = JobProcess(multiprocessing.get_context("spawn"), job_dir, engine="frod",
-                         max_triangles=None, test_hook=None, timeout_s=120, memory_mb=1500)
+                         max_triangles=None, test_hook=None, timeout_s=120, memory_mb=600)
     deadline = time.monotonic() + 120
     while not process.done and time.monotonic() < deadline:
         process.poll()

@@ -102,12 +102,13 @@ def test_results_travel_through_redis_only(client, server, namespace):
     document = json.loads(mesh.content)
     assert len(document["triangles"]) == done["result"]["triangles"]
     assert client.get(done["links"]["report"]).json()["mesher_s"] > 0
-    # The server kept no job files of its own, only its download cache (file and checksum).
+    # The server kept no job files of its own, only its download cache (file and checksum)
+    # and the quality report it measured from the mesh on request.
     stored = {p.name for p in server.data_dir.rglob("*") if p.is_file()}
-    assert stored <= {"mesh.json", "mesh.json.sha256"}
+    assert stored <= {"mesh.json", "mesh.json.sha256", "report.json", "report.json.sha256"}
     connection = redis.Redis.from_url(REDIS_URL)
     result_keys = list(connection.scan_iter(match=f"{namespace}:result:{job['id']}:*"))
-    assert len(result_keys) == 2
+    assert len(result_keys) == 1  # the mesh: formats and report are made from it
     assert client.delete(job["links"]["self"]).status_code == 204
     assert not list(connection.scan_iter(match=f"{namespace}:*{job['id']}*"))
 

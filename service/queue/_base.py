@@ -17,13 +17,13 @@ import tempfile
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, AsyncIterator, Literal, Mapping
+from typing import Any, AsyncIterator, Callable, Literal, Mapping
 
 import anyio
 import mesher_core
 
 from ..settings import Settings
-from ._results import unpack_mesh
+from ._results import mesh_report, unpack_mesh
 
 __all__ = [
     "DURATION_BUCKETS",
@@ -259,11 +259,12 @@ def _matches_checksum_file(path: Path, checksum_file: Path) -> bool:
         return False
 
 
-def _write_converted(mesh: Any, fmt: str, target: Path, checksum_file: Path) -> None:
-    """Write ``mesh`` as ``fmt`` to ``target`` atomically, then its checksum beside it."""
+def _write_with_checksum(write: Callable[[Any], None], target: Path,
+                         checksum_file: Path) -> None:
+    """Write ``target`` atomically with ``write(handle)``, then its checksum beside it."""
     with _temporary_beside(target) as (fd, tmp):
         with os.fdopen(fd, "wb") as handle:
-            mesher_core.write_mesh(mesh, handle, fmt)
+            write(handle)
             handle.flush()
             os.fsync(handle.fileno())
         # The checksum goes first: a reader that sees it before the new file finds a mismatch
@@ -483,14 +484,29 @@ class JobQueue(abc.ABC):
     def report(self, job: JobRecord) -> dict[str, Any]:
         """The quality report of a succeeded job.
 
+        Measured from the stored mesh on first request and kept beside the converted formats
+        (a job stored by an older version brought its own, verified against its checksum).
+
         Raises
         ------
         JobNotFinished
             The job has not succeeded.
         ResultCorrupted
-            The stored report fails its checksum.
+            The stored mesh (or the job's own report) fails its checksum.
+        StorageFull
+            There is no room to keep the report; nothing partial is left.
         """
-        return json.loads(self._verified_result(job, "report"))
+        if job.status != "succeeded" or not job.result:
+            raise JobNotFinished(job.status)
+        if "report" in job.result["files"]:
+            return json.loads(self._verified_result(job, "report"))
+
+        def measure(handle: Any) -> None:
+            mesh = unpack_mesh(self._verified_result(job, "mesh"))
+            report = mesh_report(mesh, job.result.get("summary") or {})
+            handle.write(json.dumps(report, allow_nan=False, default=float).encode("utf-8"))
+
+        return json.loads(self._derived_file(job, "report.json", measure).read_bytes())
 
     def mesh_file(self, job: JobRecord, fmt: str) -> Path:
         """A file holding the job's mesh in format ``fmt`` (a ``mesher_core.FORMATS`` key).
@@ -511,28 +527,37 @@ class JobQueue(abc.ABC):
         """
         if job.status != "succeeded" or not job.result:
             raise JobNotFinished(job.status)
-        target = self._cache_dir(job.id) / f"mesh.{fmt}"
-        checksum_file = target.with_name(target.name + ".sha256")
         written_by_job = job.result["files"].get(f"format:{fmt}")
         if written_by_job is not None:
             # The job process wrote this format itself (without waiting for the disk: it can be
             # made again from the stored mesh). Served if it matches the checksum the job
             # recorded; otherwise it is written again from the verified mesh, as a cached one.
+            target = self._cache_dir(job.id) / f"mesh.{fmt}"
             try:
                 if _sha256_of(target) == written_by_job["sha256"]:
                     return target
             except FileNotFoundError:
                 pass
+
+        def convert(handle: Any) -> None:
+            mesher_core.write_mesh(unpack_mesh(self._verified_result(job, "mesh")), handle, fmt)
+
+        return self._derived_file(job, f"mesh.{fmt}", convert)
+
+    def _derived_file(self, job: JobRecord, name: str, write: Callable[[Any], None]) -> Path:
+        """The file ``name`` in the job's cache folder, made by ``write(handle)`` the first
+        time (and again whenever the kept copy fails the checksum kept beside it)."""
+        target = self._cache_dir(job.id) / name
+        checksum_file = target.with_name(target.name + ".sha256")
         if _matches_checksum_file(target, checksum_file):
             return target
-        # One conversion at a time: they are CPU bound, and two requests for the same file
-        # should not both pay for it.
+        # One at a time: they are CPU bound, and two requests for the same file should not
+        # both pay for it.
         with self._convert_lock:
             if _matches_checksum_file(target, checksum_file):
                 return target
-            mesh = unpack_mesh(self._verified_result(job, "mesh"))
             try:
-                _write_converted(mesh, fmt, target, checksum_file)
+                _write_with_checksum(write, target, checksum_file)
             except OSError as exc:
                 if is_storage_full(exc):
                     raise StorageFull(no_room_reason(exc)) from exc

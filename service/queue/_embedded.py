@@ -118,6 +118,12 @@ class _Supervisor:
     exit_grace_s = 1.0
     #: Pause before starting spares again after one could not be started.
     spare_retry_s = 5.0
+    #: Whether a spare warms itself up while no job is queued (see JobProcess.warm). It costs
+    #: the CPU of one small mesh per job, spent only when the machine has nothing waiting,
+    #: and takes ~10 ms (a fresh process's first page faults) off the next job's time.
+    warm_idle_spares = True
+    #: Least time between two looks at the queue for idle spares to warm.
+    warm_check_s = 0.05
 
     def __init__(self, queue: "EmbeddedJobQueue") -> None:
         self.queue = queue
@@ -145,6 +151,7 @@ class _Supervisor:
         self.use_spares = self.settings.job_start_method == "forkserver"
         self.spares: list[JobProcess] = []
         self._spare_retry_at = 0.0
+        self._warm_checked_at = 0.0
         # Job processes that reported their outcome and are leaving: (process, kill after).
         self.exiting: list[tuple[JobProcess, float]] = []
 
@@ -296,7 +303,20 @@ class _Supervisor:
                 _log.exception("could not start a spare job process; trying again in %g s",
                                self.spare_retry_s)
                 self._spare_retry_at = time.monotonic() + self.spare_retry_s
-                return
+                break
+        self._warm_idle_spares()
+
+    def _warm_idle_spares(self) -> None:
+        """Let the spares that have not warmed up do so, if no job is waiting for a slot."""
+        cold = [spare for spare in self.spares if not spare.warming]
+        now = time.monotonic()
+        if not (cold and self.warm_idle_spares) or now - self._warm_checked_at < \
+                self.warm_check_s:
+            return
+        self._warm_checked_at = now
+        if not self.store.has_queued():
+            for spare in cold:
+                spare.warm()
 
     #: Geometries up to this size travel to a spare in its job message (a pipe holds them
     #: without blocking); larger ones, and jobs in new processes, read ``geometry.json``.

@@ -90,6 +90,7 @@ class JobProcess:
         control_r.close()
         reports_w.close()
         self.assigned = job_dir is not None
+        self.warming = False
         self.timeout_s = timeout_s
         self.deadline = time.monotonic() + timeout_s
         self.cancel_grace_s = cancel_grace_s
@@ -109,6 +110,18 @@ class JobProcess:
         been claimed.
         """
         return cls(context, None)
+
+    def warm(self) -> None:
+        """Have a waiting spare warm itself up (see
+        :func:`~service.queue._runner.warm_up_idle`); the job it is given later cuts that
+        short. Only worth it while nothing is queued: a warm-up takes a job's CPU time."""
+        if self.assigned or self.warming:
+            return
+        try:
+            self._control.send("warm")
+        except OSError:
+            return  # gone: assign() will say so
+        self.warming = True
 
     def assign(self, job_dir: Path, *, engine: str, max_triangles: int | None,
                test_hook: str | None, timeout_s: float, cancel_grace_s: float = 0.3,

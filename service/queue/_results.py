@@ -1,7 +1,8 @@
 """Canonical storage form of a finished mesh: one NumPy ``.npz`` archive, no pickles.
 
 A job stores its mesh once in this form (it is what travels from a job process or an RQ
-worker to the server); the download formats are written from it on demand.
+worker to the server); the download formats and the quality report (:func:`mesh_report`) are
+made from it on demand.
 """
 
 from __future__ import annotations
@@ -10,10 +11,11 @@ import io
 import json
 from typing import Any, Mapping
 
+import mesher_core
 import numpy as np
 from mesher_core import Mesh
 
-__all__ = ["unpack_mesh", "pack_mesh"]
+__all__ = ["mesh_report", "pack_mesh", "unpack_mesh"]
 
 _META = "meta.json"
 
@@ -60,3 +62,15 @@ def unpack_mesh(data: bytes) -> Mesh:
         cells = {name: archive[f"cell_{i}"] for i, name in enumerate(meta["cells"])}
         return Mesh(points=archive["points"], triangles=archive["triangles"],
                     boundary_edges=edges, curve_kinds=kinds, cell_data=cells, info=meta["info"])
+
+
+def mesh_report(mesh: Mesh, summary: dict) -> dict:
+    """The quality report of a job's mesh: :func:`mesher_core.quality` at the geometry's
+    tolerance, plus ``mesher_s``.
+
+    Made when it is first asked for, not by the job: most clients only download the mesh, and
+    measuring it took as long as writing it.
+    """
+    report = dict(mesher_core.quality(mesh, summary.get("tolerance", 0.6)))
+    report["mesher_s"] = summary["mesher_s"]
+    return report

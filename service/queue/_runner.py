@@ -28,7 +28,8 @@ from ._base import is_storage_full, no_room_reason, write_atomically
 from ._results import pack_mesh, unpack_mesh
 
 __all__ = ["GenerateFunction", "execute_job", "job_process_main", "load_test_hook",
-           "mesher_problem", "run_mesh_job", "spare_process_main", "warm_up"]
+           "mesher_problem", "run_mesh_job", "spare_process_main", "warm_up",
+           "warm_up_idle"]
 
 GenerateFunction = Callable[..., Mesh]
 ProgressCallback = Callable[[Progress], None]
@@ -42,7 +43,7 @@ _EXIT_ORPHANED = 75
 def run_mesh_job(geometry_doc: dict, engine: str, progress_cb: ProgressCallback | None,
                  should_cancel: Callable[[], bool] | None, *, max_triangles: int | None = None,
                  generate: GenerateFunction | None = None) -> tuple[Mesh, dict]:
-    """Mesh one geometry document and measure the result.
+    """Mesh one geometry document.
 
     Parameters
     ----------
@@ -62,9 +63,10 @@ def run_mesh_job(geometry_doc: dict, engine: str, progress_cb: ProgressCallback 
     Returns
     -------
     mesh : mesher_core.Mesh
-    report : dict
-        :func:`mesher_core.quality` of the mesh at the geometry's tolerance, plus
-        ``mesher_s``, the wall time spent in the engine.
+    summary : dict
+        ``points``, ``triangles``, ``mesher_s`` (the wall time spent in the engine) and
+        ``tolerance`` (the geometry's spacing tolerance, which the quality report needs: see
+        :func:`service.queue._results.mesh_report`).
 
     Raises
     ------
@@ -83,11 +85,8 @@ def run_mesh_job(geometry_doc: dict, engine: str, progress_cb: ProgressCallback 
         # An engine that does not enforce the budget itself must not get past it either.
         raise mesher_core.MeshLimitExceeded(
             f"the mesh has {mesh.n_triangles} triangles, more than the limit of {max_triangles}")
-    if progress_cb is not None:
-        progress_cb(Progress("measuring", nodes=mesh.n_points, triangles=mesh.n_triangles))
-    report = dict(mesher_core.quality(mesh, geometry.tolerance))
-    report["mesher_s"] = mesher_s
-    return mesh, report
+    return mesh, {"points": mesh.n_points, "triangles": mesh.n_triangles, "mesher_s": mesher_s,
+                  "tolerance": float(geometry.tolerance)}
 
 
 def mesher_problem(exc: BaseException) -> dict[str, Any]:
@@ -141,7 +140,7 @@ def execute_job(geometry_doc: dict, engine: str, *, progress_cb: ProgressCallbac
         ``summary`` (points, triangles, mesher_s) when it succeeded, ``error`` (a problem
         document) when it failed.
     files : dict of str to bytes
-        ``mesh`` (canonical ``.npz``) and ``report`` (JSON) when it succeeded, else empty.
+        ``mesh`` (canonical ``.npz``) when it succeeded, else empty.
     """
     status, details, files, _ = _execute(geometry_doc, engine, progress_cb=progress_cb,
                                          should_cancel=should_cancel,
@@ -155,20 +154,16 @@ def _execute(geometry_doc: dict, engine: str, *, progress_cb: ProgressCallback |
              ) -> tuple[str, dict[str, Any], dict[str, bytes], Mesh | None]:
     """:func:`execute_job`, and the mesh itself when it succeeded (for the writers)."""
     try:
-        mesh, report = run_mesh_job(geometry_doc, engine, progress_cb, should_cancel,
-                                    max_triangles=max_triangles,
-                                    generate=load_test_hook(test_hook))
+        mesh, summary = run_mesh_job(geometry_doc, engine, progress_cb, should_cancel,
+                                     max_triangles=max_triangles,
+                                     generate=load_test_hook(test_hook))
     except mesher_core.MeshingCancelled:
         return "canceled", {}, {}, None
     except Exception as exc:  # noqa: BLE001 - every failure becomes a problem document
         if not isinstance(exc, mesher_core.MesherError):
             _log.error("job failed unexpectedly\n%s", traceback.format_exc())
         return "failed", {"error": mesher_problem(exc)}, {}, None
-    files = {"mesh": pack_mesh(mesh),
-             "report": json.dumps(report, allow_nan=False, default=float).encode("utf-8")}
-    summary = {"points": mesh.n_points, "triangles": mesh.n_triangles,
-               "mesher_s": report["mesher_s"]}
-    return "succeeded", {"summary": summary}, files, mesh
+    return "succeeded", {"summary": summary}, {"mesh": pack_mesh(mesh)}, mesh
 
 
 def warm_up() -> None:
@@ -239,14 +234,16 @@ def spare_process_main(control: Any, reports: Any) -> None:
     It waits on ``control`` for
     ``("job", {job_dir, engine, max_triangles, test_hook, ready_formats, memory_mb, geometry})``
     (``geometry``: the document's JSON, or None to read ``geometry.json``) and runs
-    that job as :func:`job_process_main` would, on the same pipes. End of file on ``control``
+    that job as :func:`job_process_main` would, on the same pipes. ``"warm"`` before it (sent
+    only while no job waits) has it run :func:`warm_up_idle` first. End of file on ``control``
     (the supervisor is gone, or stopped it) ends the process.
     """
     logging.basicConfig(stream=sys.stderr, level=logging.INFO)
-    # No warm-up mesh here: the fork server did that once, and meshing again in every spare
-    # cost ~12 ms of CPU per job (measured) that the running jobs need on a small machine.
     try:
         message = control.recv()
+        if message == "warm":
+            warm_up_idle(control.poll)
+            message = control.recv()
     except (EOFError, OSError):
         os._exit(_EXIT_ORPHANED)
     if not (isinstance(message, tuple) and len(message) == 2 and message[0] == "job"):
@@ -254,6 +251,49 @@ def spare_process_main(control: Any, reports: Any) -> None:
     job = message[1]
     _run_job(job["job_dir"], job["engine"], job["max_triangles"], job["test_hook"], control,
              reports, tuple(job["ready_formats"]), job["memory_mb"], job.get("geometry"))
+
+
+def _warm_up_geometry() -> dict:
+    """A cylinder in a box: about 8,000 triangles, the size of a small real job."""
+    import numpy as np
+
+    turn = np.linspace(0.0, 2.0 * np.pi, 160, endpoint=False)
+    cylinder = np.column_stack([0.5 * np.cos(-turn), 0.5 * np.sin(-turn)])
+    side = np.linspace(-5.0, 5.0, 21)[:-1]
+    box = np.concatenate([np.column_stack([side, np.full(20, -5.0)]),
+                          np.column_stack([np.full(20, 5.0), side]),
+                          np.column_stack([-side, np.full(20, 5.0)]),
+                          np.column_stack([np.full(20, -5.0), -side])])
+    return {"format": "frod.geometry/1",
+            "curves": [{"name": "box", "kind": "farfield", "points": box.tolist()},
+                       {"name": "cylinder", "kind": "wall", "points": cylinder.tolist()}]}
+
+
+def warm_up_idle(job_arrived: Callable[[], bool]) -> bool:
+    """Do, in an idle spare, what a job will do: mesh, pack and write a mid-sized geometry.
+
+    A process fresh from the fork server runs its first mesh about a third slower than a warm
+    one: every page it writes is copied or zeroed first, and the allocator grows its heap.
+    Spent while the machine has nothing queued, this takes that cost off the next job's
+    path. ``job_arrived`` is polled between rows: a job cuts the warm-up short.
+
+    Returns
+    -------
+    bool
+        Whether the warm-up ran to its end.
+    """
+    try:
+        mesh, _ = run_mesh_job(_warm_up_geometry(), "frod", None, job_arrived)
+        if job_arrived():
+            return False
+        pack_mesh(mesh)
+        mesher_core.write_mesh(mesh, io.BytesIO(), "msh41")
+    except mesher_core.MeshingCancelled:
+        return False
+    except Exception:  # noqa: BLE001 - a warm-up must never cost the job that follows
+        _log.warning("warming up an idle job process failed", exc_info=True)
+        return False
+    return True
 
 
 def _run_job(job_dir: str, engine: str, max_triangles: int | None, test_hook: str | None,
@@ -313,7 +353,7 @@ def _store_results(folder: Path, files: dict[str, bytes],
     """Write a succeeded job's files atomically; their ``{file, sha256, bytes}`` records."""
     records = {}
     for name, data in files.items():
-        file_name = "mesh.npz" if name == "mesh" else "report.json"
+        file_name = f"{name}.npz"
         checksum = write_atomically(folder / file_name, data)
         records[name] = {"file": file_name, "sha256": checksum, "bytes": len(data)}
     if ready_formats:

@@ -155,6 +155,11 @@ class JobStore:
                                     row["status"] in ("succeeded", "failed", "canceled"))
         return found
 
+    def has_queued(self) -> bool:
+        """Whether any job waits to be claimed."""
+        return self._connection().execute(
+            "SELECT 1 FROM jobs WHERE status = 'queued' LIMIT 1").fetchone() is not None
+
     def list_jobs(self, principal: str, *, limit: int, cursor: str | None,
                   status: str | None) -> JobPage:
         """A page of jobs, newest first (keyset pagination on the insertion order)."""

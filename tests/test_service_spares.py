@@ -1,0 +1,61 @@
+"""Spare job processes: started ahead of their job, warmed up while nothing is queued, and a
+job handed to a warming spare still runs as a job of its own, at once."""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import time
+
+import pytest
+
+from service.queue._process import JobProcess
+from service.queue._runner import warm_up_idle
+
+SQUARE = {"format": "frod.geometry/1",
+          "curves": [{"name": "outer", "kind": "boundary", "closed": True,
+                      "points": [[0, 0], [0.5, 0], [1, 0], [1, 1], [0, 1]]}]}
+
+
+def _finish(process: JobProcess, timeout: float = 60.0):
+    deadline = time.monotonic() + timeout
+    while not process.done and time.monotonic() < deadline:
+        process.poll()
+        process.enforce(cancel_requested=False)
+        time.sleep(0.01)
+    outcome = process.outcome()
+    process.close()
+    return outcome
+
+
+@pytest.mark.parametrize("pause_s", [0.0, 0.01, 1.5], ids=["at-once", "mid-warm-up", "after"])
+def test_a_job_given_to_a_warming_spare_runs_and_succeeds(tmp_path, pause_s):
+    spare = JobProcess.spare(multiprocessing.get_context("fork"))
+    spare.warm()
+    spare.warm()  # a second request is not sent again
+    time.sleep(pause_s)
+    job_dir = tmp_path / "job"
+    job_dir.mkdir()
+    spare.assign(job_dir, engine="frod", max_triangles=None, test_hook=None, timeout_s=60,
+                 ready_formats=("msh41",), geometry=json.dumps(SQUARE).encode())
+    outcome = _finish(spare)
+    assert outcome.status == "succeeded", outcome
+    assert outcome.summary["triangles"] > 0 and outcome.summary["tolerance"] == 0.6
+    assert (job_dir / "mesh.npz").stat().st_size == outcome.files["mesh"]["bytes"]
+    assert (job_dir / "formats" / "mesh.msh41").read_bytes().startswith(b"$MeshFormat")
+
+
+def test_warm_up_stops_between_rows_once_a_job_arrives():
+    looks = []
+
+    def job_arrived() -> bool:
+        looks.append(time.perf_counter())
+        return len(looks) > 2
+
+    started = time.perf_counter()
+    assert warm_up_idle(job_arrived) is False
+    assert len(looks) == 3
+    assert warm_up_idle(lambda: False) is True
+    whole = time.perf_counter() - started
+    # Cut short after the third look, far sooner than a whole warm-up takes.
+    assert looks[-1] - started < whole / 2
