@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import json
+
 import threading
 
 import numpy as np
 import pytest
 from mesher_core import Mesh
 
-from service.queue._base import DURATION_BUCKETS, fingerprint_request, write_atomically
+from service.queue._base import (DURATION_BUCKETS, document_json, fingerprint_request,
+                                 write_atomically)
 from service.queue._results import pack_mesh, unpack_mesh
 from service.queue._store import JobStore
 
@@ -201,6 +204,11 @@ def test_fingerprints_ignore_formatting_but_not_content():
     assert fingerprint_request(document, "frod") != fingerprint_request(document, "triangle")
     changed = {**document, "tolerance": 0.7}
     assert fingerprint_request(document, "frod") != fingerprint_request(changed, "frod")
+    # Integers past 64 bits (orjson refuses them) are fingerprinted and stored all the same.
+    huge = {**document, "curves": [{"name": "a", "points": [[10**30, 1]]}]}
+    assert fingerprint_request(huge, "frod") != fingerprint_request(document, "frod")
+    assert json.loads(document_json(huge)) == huge
+    assert json.loads(document_json(reordered, sort_keys=True)) == document
 
 
 def test_atomic_write_leaves_no_partial_file(tmp_path, monkeypatch):

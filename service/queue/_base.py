@@ -21,11 +21,13 @@ from typing import Any, AsyncIterator, Callable, Literal, Mapping
 
 import anyio
 import mesher_core
+import orjson
 
 from ..settings import Settings
 from ._results import mesh_report, unpack_mesh
 
 __all__ = [
+    "document_json",
     "DURATION_BUCKETS",
     "JOB_STATUSES",
     "TERMINAL_STATUSES",
@@ -202,11 +204,23 @@ def decode_cursor(cursor: str) -> int:
         raise ValueError(f"invalid cursor {cursor!r}") from None
 
 
+def document_json(document: Mapping[str, Any], *, sort_keys: bool = False) -> bytes:
+    """Compact UTF-8 JSON of a parsed document (orjson: ten times faster than ``json``).
+
+    Integers beyond 64 bits, which orjson refuses and a geometry may hold as coordinates, go
+    through :mod:`json` instead.
+    """
+    try:
+        return orjson.dumps(document, option=orjson.OPT_SORT_KEYS if sort_keys else 0)
+    except orjson.JSONEncodeError:
+        return json.dumps(document, sort_keys=sort_keys, separators=(",", ":"),
+                          ensure_ascii=False, allow_nan=False).encode("utf-8")
+
+
 def fingerprint_request(document: Mapping[str, Any], engine: str) -> str:
     """Checksum identifying a submission, insensitive to JSON formatting and key order."""
-    canonical = json.dumps({"engine": engine, "geometry": document}, sort_keys=True,
-                           separators=(",", ":"), ensure_ascii=False, allow_nan=False)
-    return hashlib.sha256(canonical.encode("utf-8")).hexdigest()
+    canonical = document_json({"engine": engine, "geometry": document}, sort_keys=True)
+    return hashlib.sha256(canonical).hexdigest()
 
 
 @contextlib.contextmanager

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import contextlib
 import errno
-import json
 import logging
 import multiprocessing
 import os
@@ -34,8 +33,8 @@ from typing import Any, Mapping
 from ..problems import problem_body
 from ..settings import Settings
 from ._base import (IdempotencyConflict, JobNotFinished, JobPage, JobQueue, JobRecord, QueueStats,
-                    StorageFull, SubmitOutcome, fingerprint_request, is_storage_full, new_job_id,
-                    no_room_reason, write_atomically)
+                    StorageFull, SubmitOutcome, document_json, fingerprint_request,
+                    is_storage_full, new_job_id, no_room_reason, write_atomically)
 from ._process import JobProcess, wait_any
 from ._runner import warm_up
 from ._store import JobStore
@@ -453,8 +452,7 @@ class EmbeddedJobQueue(JobQueue):
             job = self.store.insert(job_id=job_id, principal=principal, engine=engine,
                                     fingerprint=fingerprint, idempotency_key=idempotency_key,
                                     max_active=self.settings.max_active_jobs_per_key,
-                                    geometry=json.dumps(document, allow_nan=False)
-                                    .encode("utf-8"))
+                                    geometry=document_json(document))
         except BaseException as exc:
             # Nothing of a refused submission stays behind (its folder would never be freed).
             shutil.rmtree(folder, ignore_errors=True)

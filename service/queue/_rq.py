@@ -45,8 +45,8 @@ from ..problems import problem_body
 from ..settings import Settings
 from ._base import (DURATION_BUCKETS, JOB_STATUSES, IdempotencyConflict, JobNotFinished, JobPage,
                     JobQueue, JobRecord, QueueStats, QueueUnavailable, ResultCorrupted,
-                    StorageFull, SubmitOutcome, TooManyActiveJobs, decode_cursor, encode_cursor,
-                    fingerprint_request, is_storage_full, new_job_id, no_room_reason)
+                    StorageFull, SubmitOutcome, TooManyActiveJobs, decode_cursor, document_json,
+                    encode_cursor, fingerprint_request, is_storage_full, new_job_id, no_room_reason)
 from ._process import JobProcess, wait_any
 
 __all__ = ["RQJobQueue", "perform_job", "run_rq_worker"]
@@ -465,7 +465,7 @@ class RQJobQueue(JobQueue):
         job_id = new_job_id()
         created, winner = self.jobs.submit(
             job_id, principal, engine, fingerprint, idempotency_key,
-            json.dumps(document, allow_nan=False).encode("utf-8"),
+            document_json(document),
             max_active=self.settings.max_active_jobs_per_key)
         if not created:
             if self.jobs.fingerprint(winner) != fingerprint:
