@@ -6,8 +6,10 @@ slot) and each job-slot setting, starts the service with a fresh data folder on 
 1. **unloaded**: ``--sequential`` jobs one after the other from a single client (nothing
    queues), each submitted with ``Prefer: wait`` and its MSH 4.1 file downloaded. The service
    overhead of a job is its submit-to-downloaded time minus the mesher's own time for the same
-   geometry measured in this process without the service; its p50 is the overhead figure
-   (target: <= 20 ms on the embedded backend).
+   geometry measured in this process without the service (timed right before and right after
+   the phase, as the machine's speed drifts); its p50 is the overhead figure (target: <= 20 ms
+   on the embedded backend). The clients are aiohttp sessions: they share the machine with
+   the service, and cost it a third of what httpx clients do.
 2. **loaded**: ``--jobs`` jobs from ``--clients`` concurrent clients: jobs/s, p50/p99 of
    submit-to-downloaded (mostly time spent queued behind the other clients' jobs), the p50 of
    the same less the job's time queued and the in-process mesher time (the overhead that
@@ -35,7 +37,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import httpx
+import aiohttp
 
 ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
@@ -56,6 +58,7 @@ class _Run:
     wall_s: float = 0.0
     abandoned: int = 0
     cpu: dict = field(default_factory=dict)  # CPU seconds used during the phase, by part
+    in_process_s: float = float("nan")  # the mesher's time in this process around the phase
 
     @property
     def done(self) -> int:
@@ -66,29 +69,33 @@ class _Run:
         return self.done / self.wall_s if self.wall_s else 0.0
 
 
-async def _one_job(http: httpx.AsyncClient, body: bytes, engine: str, run: _Run,
+async def _one_job(http: aiohttp.ClientSession, body: bytes, engine: str, run: _Run,
                    deadline: float) -> bool:
     """Submit, wait, download; False once past the deadline."""
     started = time.monotonic()
-    response = await http.post("/v1/mesh-jobs", params={"engine": engine}, content=body,
-                               headers={"Content-Type": "application/json",
-                                        "Prefer": "wait=30"})
-    job = response.json()
-    if response.status_code not in (201, 202):
-        run.failures.append(f"submit {response.status_code}: {job.get('detail')}")
+    async with http.post("/v1/mesh-jobs", params={"engine": engine}, data=body,
+                         headers={"Content-Type": "application/json",
+                                  "Prefer": "wait=30"}) as response:
+        job = await response.json(content_type=None)
+        status = response.status
+    if status not in (201, 202):
+        run.failures.append(f"submit {status}: {job.get('detail')}")
         return True
     while job["status"] in ("queued", "running"):
         if time.monotonic() > deadline:
             run.abandoned += 1
             return False
         await asyncio.sleep(0.01)
-        job = (await http.get(job["links"]["self"])).json()
+        async with http.get(job["links"]["self"]) as response:
+            job = await response.json(content_type=None)
     if job["status"] != "succeeded":
         run.failures.append(f"job {job['status']}: {(job.get('error') or {}).get('detail')}")
         return True
-    download = await http.get(job["links"]["mesh"]["msh41"])
-    if download.status_code != 200 or not download.content.startswith(b"$MeshFormat"):
-        run.failures.append(f"download {download.status_code}")
+    async with http.get(job["links"]["mesh"]["msh41"]) as download:
+        content = await download.read()
+        status = download.status
+    if status != 200 or not content.startswith(b"$MeshFormat"):
+        run.failures.append(f"download {status}")
         return True
     run.latencies.append(time.monotonic() - started)
     run.queued.append(job["timings"]["queued_s"] or 0.0)
@@ -99,8 +106,11 @@ async def _one_job(http: httpx.AsyncClient, body: bytes, engine: str, run: _Run,
 async def _drive(url: str, body: bytes, engine: str, jobs: int, time_limit: float,
                  run: _Run) -> None:
     todo = list(range(jobs))
-    limits = httpx.Limits(max_connections=run.clients, max_keepalive_connections=run.clients)
-    async with httpx.AsyncClient(base_url=url, timeout=60, limits=limits) as http:
+    # aiohttp (C HTTP parser) rather than httpx: the clients share the service's two cores,
+    # and httpx spent ~3x the CPU per job (3.5 against 1 ms for a submission and a download).
+    connector = aiohttp.TCPConnector(limit=run.clients)
+    async with aiohttp.ClientSession(base_url=url, connector=connector,
+                                     timeout=aiohttp.ClientTimeout(total=60)) as http:
         # One job first, not counted: the first request of a connection pays for its set-up.
         await _one_job(http, body, engine, _Run(run.backend, run.slots, 1), time.monotonic() + 60)
 
@@ -117,7 +127,7 @@ async def _drive(url: str, body: bytes, engine: str, jobs: int, time_limit: floa
     run.abandoned += len(todo)
 
 
-def _in_process_mesher_s(document: dict, engine: str, repeats: int) -> float:
+def _in_process_mesher_times(document: dict, engine: str, repeats: int) -> list[float]:
     import mesher_core
 
     geometry = mesher_core.load_geometry(document)
@@ -127,7 +137,7 @@ def _in_process_mesher_s(document: dict, engine: str, repeats: int) -> float:
         started = time.perf_counter()
         mesher_core.generate(geometry, engine)
         times.append(time.perf_counter() - started)
-    return statistics.median(times)
+    return times
 
 
 _TICK = os.sysconf("SC_CLK_TCK")
@@ -174,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
     body = json.dumps(document).encode()
 
     load_at_start = os.getloadavg()[0]
-    in_process = _in_process_mesher_s(document, args.engine, repeats=15)
+    in_process = statistics.median(_in_process_mesher_times(document, args.engine, repeats=15))
     print(f"geometry {args.geometry}, engine {args.engine}, {args.jobs} jobs, "
           f"{args.clients} clients, {os.cpu_count()} CPUs, loopback")
     print(f"in-process mesher (no service): {_ms(in_process)} ms per mesh (median of 15)")
@@ -184,7 +194,8 @@ def main(argv: list[str] | None = None) -> int:
     failed = False
     header = (f"{'backend':>8} {'slots':>5} {'clients':>7} {'done':>5} {'fail':>4} {'left':>4} "
               f"{'jobs/s':>7} {'p50 ms':>8} {'p99 ms':>8} {'ovh p50':>8} {'ovh p99':>8} "
-              f"{'slot ms/job':>11} {'job mesher':>10} {'api CPU':>7} {'job CPU':>7} "
+              f"{'slot ms/job':>11} {'in-proc':>7} {'job mesher':>10} {'api CPU':>7} "
+              f"{'job CPU':>7} "
               f"{'clt CPU':>7} {'busy':>5} {'ours':>5}")
     lines = []
     for backend in args.backend:
@@ -199,6 +210,9 @@ def main(argv: list[str] | None = None) -> int:
                         if not jobs:
                             continue
                         run = _Run(backend, slots, clients)
+                        # The machine's speed drifts (a shared host): the mesher is timed in
+                        # this process right before and right after each phase.
+                        mesher_times = _in_process_mesher_times(document, args.engine, 10)
                         before = stack.cpu_seconds()
                         before["client"] = _own_cpu_s()
                         machine_before = _machine_cpu()
@@ -208,6 +222,8 @@ def main(argv: list[str] | None = None) -> int:
                         time.sleep(0.3)  # let the last job processes be reaped
                         after = stack.cpu_seconds()
                         after["client"] = _own_cpu_s()
+                        mesher_times += _in_process_mesher_times(document, args.engine, 10)
+                        run.in_process_s = statistics.median(mesher_times)
                         # (The uncounted warm-up job of each phase is included: n + 1 jobs.)
                         run.cpu = {part: (after[part] - before[part]) / (run.done + 1)
                                    for part in after}
@@ -222,13 +238,14 @@ def main(argv: list[str] | None = None) -> int:
             for run in phases:
                 # Unloaded: all of submit-to-downloaded is service overhead but the meshing;
                 # loaded: the time queued behind other jobs is taken out as well.
-                overhead = [lat - in_process - (q if run.clients > 1 else 0.0)
+                overhead = [lat - run.in_process_s - (q if run.clients > 1 else 0.0)
                             for lat, q in zip(run.latencies, run.queued)]
                 figures = {
                     "backend": backend, "slots": slots, "clients": run.clients,
                     "done": run.done, "failed": len(run.failures), "abandoned": run.abandoned,
                     "wall_s": run.wall_s, "jobs_per_s": run.rate,
                     "p50_s": percentile(run.latencies, 50), "p99_s": percentile(run.latencies, 99),
+                    "in_process_mesher_s": run.in_process_s,
                     "overhead_p50_s": percentile(overhead, 50),
                     "overhead_p99_s": percentile(overhead, 99),
                     "slot_s_per_job": slots / run.rate if run.rate else float("nan"),
@@ -246,6 +263,7 @@ def main(argv: list[str] | None = None) -> int:
                              f"{_ms(f['p50_s']):>8} {_ms(f['p99_s']):>8} "
                              f"{_ms(f['overhead_p50_s']):>8} {_ms(f['overhead_p99_s']):>8} "
                              f"{_ms(f['slot_s_per_job']):>11} "
+                             f"{_ms(f['in_process_mesher_s']):>7} "
                              f"{_ms(f['median_job_mesher_s']):>10} "
                              f"{_ms(f['api_cpu_s_per_job']):>7} "
                              f"{_ms(f['job_cpu_s_per_job']):>7} "
@@ -263,7 +281,8 @@ def main(argv: list[str] | None = None) -> int:
             lines.append(f"{backend}: throughput {last} slots / {first} slot(s): {speedup:.2f}x")
             print(lines[-1], flush=True)
     print()
-    print("ms; ovh = submit-to-downloaded minus the in-process mesher time (and, with many "
+    print("ms; ovh = submit-to-downloaded minus the in-process mesher time (in-proc, timed "
+          "around each phase; job mesher: the engine's time inside the jobs) (and, with many "
           "clients, minus the time queued); slot ms/job = slots / jobs/s; api/job CPU = CPU "
           "time per job of the server process / of the job processes (fork server or RQ "
           "workers) / of the clients; busy = the machine's CPUs busy during the phase, ours = "
