@@ -262,6 +262,19 @@ def parent_pid(pid: int) -> int:
         return int(handle.read().rpartition(")")[2].split()[1])
 
 
+def supervise_job_process(process: Any, timeout: float = 60.0) -> Any:
+    """Relay a :class:`service.queue._process.JobProcess` until it ends, as a supervisor
+    would (without cancelling it), and return its outcome."""
+    deadline = time.monotonic() + timeout
+    while not process.done and time.monotonic() < deadline:
+        process.poll()
+        process.enforce(cancel_requested=False)
+        time.sleep(0.01)
+    outcome = process.outcome()
+    process.close()
+    return outcome
+
+
 def submit(client: Any, geometry: dict[str, Any], engine: str | None = None,
            **headers: str) -> Any:
     """POST a geometry (meshed with :func:`engine_under_test` unless ``engine`` says otherwise)."""

@@ -9,6 +9,7 @@ import numpy as np
 
 from service.queue._process import JobProcess
 from service.queue._runner import limit_memory, mesher_problem
+from service_conftest_helpers import supervise_job_process
 
 
 def _disc(radius: float, n: int) -> dict:
@@ -47,7 +48,6 @@ def test_memory_error_is_a_clear_problem():
 
 def test_a_job_over_its_memory_budget_fails_with_the_reason(tmp_path):
     import json
-    import time
 
     job_dir = tmp_path / "job"
     job_dir.mkdir()
@@ -58,12 +58,6 @@ def test_a_job_over_its_memory_budget_fails_with_the_reason(tmp_path):
     (job_dir / "geometry.json").write_text(json.dumps(_disc(1.0, 5000)))
     process = JobProcess(multiprocessing.get_context("spawn"), job_dir, engine="frod",
                          max_triangles=None, test_hook=None, timeout_s=120, memory_mb=600)
-    deadline = time.monotonic() + 120
-    while not process.done and time.monotonic() < deadline:
-        process.poll()
-        process.enforce(cancel_requested=False)
-        time.sleep(0.05)
-    outcome = process.outcome()
-    process.close()
+    outcome = supervise_job_process(process, timeout=120)
     assert outcome.status == "failed", outcome
     assert outcome.error["type"].endswith("memory-limit-exceeded"), outcome

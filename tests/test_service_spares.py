@@ -11,21 +11,11 @@ import pytest
 
 from service.queue._process import JobProcess
 from service.queue._runner import warm_up_idle
+from service_conftest_helpers import supervise_job_process
 
 SQUARE = {"format": "frod.geometry/1",
           "curves": [{"name": "outer", "kind": "boundary", "closed": True,
                       "points": [[0, 0], [0.5, 0], [1, 0], [1, 1], [0, 1]]}]}
-
-
-def _finish(process: JobProcess, timeout: float = 60.0):
-    deadline = time.monotonic() + timeout
-    while not process.done and time.monotonic() < deadline:
-        process.poll()
-        process.enforce(cancel_requested=False)
-        time.sleep(0.01)
-    outcome = process.outcome()
-    process.close()
-    return outcome
 
 
 @pytest.mark.parametrize("pause_s", [0.0, 0.01, 1.5], ids=["at-once", "mid-warm-up", "after"])
@@ -38,7 +28,7 @@ def test_a_job_given_to_a_warming_spare_runs_and_succeeds(tmp_path, pause_s):
     job_dir.mkdir()
     spare.assign(job_dir, engine="frod", max_triangles=None, test_hook=None, timeout_s=60,
                  ready_formats=("msh41",), geometry=json.dumps(SQUARE).encode())
-    outcome = _finish(spare)
+    outcome = supervise_job_process(spare)
     assert outcome.status == "succeeded", outcome
     assert outcome.summary["triangles"] > 0 and outcome.summary["tolerance"] == 0.6
     assert (job_dir / "mesh.npz").stat().st_size == outcome.files["mesh"]["bytes"]
