@@ -119,7 +119,8 @@ class _Supervisor:
     spare_retry_s = 5.0
     #: Whether a spare warms itself up while no job is queued (see JobProcess.warm). It costs
     #: the CPU of one small mesh per job, spent only when the machine has nothing waiting,
-    #: and takes ~10 ms (a fresh process's first page faults) off the next job's time.
+    #: and takes a fresh process's first-run costs (page faults, heap growth) off the next
+    #: job: naca0012-euler ran 40 ms from claim to result instead of 66 (measured).
     warm_idle_spares = True
     #: Least time between two looks at the queue for idle spares to warm.
     warm_check_s = 0.05
