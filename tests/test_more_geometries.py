@@ -47,6 +47,30 @@ def naca4(n: int, thickness: float, camber: float = 0.0, chord: float = 1.0,
     return pts.tolist()
 
 
+def blunt_naca4(n: int, thickness: float, camber: float, angle: float) -> list[list[float]]:
+    """A NACA 4-digit section with its open trailing edge: a blunt base of two faces, whose
+    middle node starts the wake (see :func:`wake_from`)."""
+    x = 0.5 * (1.0 - np.cos(np.linspace(0.0, np.pi, n)))
+    yt = 5 * thickness * (0.2969 * np.sqrt(x) - 0.1260 * x - 0.3516 * x**2 + 0.2843 * x**3
+                          - 0.1015 * x**4)
+    p = 0.4
+    yc = np.where(x < p, camber / p**2 * (2 * p * x - x**2),
+                  camber / (1 - p)**2 * ((1 - 2 * p) + 2 * p * x - x**2))
+    points = np.concatenate([[[1.0, yc[-1]]], np.column_stack([x, yc + yt])[::-1],
+                             np.column_stack([x, yc - yt])[1:]])
+    c, s = math.cos(angle), math.sin(angle)
+    return (points @ np.array([[c, -s], [s, c]]).T).tolist()
+
+
+def wake_from(start, first: float, ratio: float = 1.08, length: float = 3.0) -> dict:
+    """A straight wake along +x from ``start``: faces growing from ``first`` by ``ratio``."""
+    xs, face = [0.0], first
+    while xs[-1] < length:
+        xs.append(xs[-1] + face)
+        face = min(face * ratio, 0.1)
+    return {"name": "wake", "kind": "wake", "points": [[start[0] + x, start[1]] for x in xs]}
+
+
 def far(points) -> dict:
     return {"name": "farfield", "kind": "farfield", "points": points}
 
@@ -77,6 +101,20 @@ CASES = {
                                                     angle=-0.35))],
                       "layers": {"thickness": 0.03, "max_aspect_ratio": 100},
                       "disconnect": [["main", "flap"]]},
+    # A sharp trailing edge whose wake starts with faces 8x its own: the background's slivers
+    # there once inflated h, the edge's last face never took a node and ended under a needle.
+    "sharp-edge-coarser-wake": {"curves": [far(circle(0.5, 0, 20, 80)),
+                                           wall("wing", naca4(100, 0.12, camber=0.02)),
+                                           wake_from(naca4(100, 0.12, camber=0.02)[0], 0.002)],
+                                "layers": {"thickness": 0.05, "max_aspect_ratio": 300}},
+    # A blunt base with the wake leaving its middle at 8 degrees: the rows from the base and
+    # the wake meet in concave corners, where quads once folded to 170-178 degrees.
+    "blunt-base-mid-wake": {"curves": [far(circle(0.5, 0, 20, 80)),
+                                       wall("wing", blunt_naca4(100, 0.12, 0.02,
+                                                                -math.radians(8))),
+                                       wake_from(blunt_naca4(100, 0.12, 0.02,
+                                                             -math.radians(8))[0], 0.002)],
+                            "layers": {"thickness": 0.05, "max_aspect_ratio": 300}},
     "island-in-a-ring": {"curves": [far(circle(0, 0, 10, 120)), wall("ring", circle(0, 0, 3, 200)),
                                     wall("island", circle(0, 0, 1, 100))],
                          "layers": {"thickness": 0.1, "max_aspect_ratio": 20}},

@@ -10,7 +10,7 @@ a row can hold the next row's frontal edges, so each row only looks there.
 
 from libc.stdlib cimport malloc, realloc, free
 from libc.string cimport memset
-from libc.math cimport sqrt, floor, frexp, ldexp, isfinite
+from libc.math cimport sqrt, floor, frexp, ldexp, isfinite, INFINITY
 import numpy as np
 cimport numpy as cnp
 
@@ -399,6 +399,7 @@ cdef class FrontalRows:
         """Build the new node of the frontal edge opposite vertex i of the bad triangle t."""
         cdef int A, B
         cdef double ax, ay, bx, by, dx, dy, l, mx, my, nx, ny, hm, dn, denom, alt, rho, px, py
+        cdef double cap
         if self.estamp[3 * t + i] == self.stamp:
             return
         self.estamp[3 * t + i] = self.stamp
@@ -415,8 +416,18 @@ cdef class FrontalRows:
         my = 0.5 * (ay + by)
         nx = -dy / l
         ny = dx / l
+        # The background is the boundary's own triangulation: beside a junction of fine and
+        # coarse faces (a trailing edge whose wake starts coarser) its slivers interpolate h
+        # from far corners, many times the h of the face's own ends. h may grow only at the
+        # gradient limit away from those ends, as the background promises elsewhere; without
+        # this cap the candidate of a fine face was refused every row (too close to its own
+        # face for the inflated radius), and the face ended under a needle. (The ends' h
+        # first: a look-up sets the gradient the altitude below uses.)
+        cap = 0.5 * (self.node_h(A) + self.node_h(B) + self.spacing.gradient_limit * l)
         self.walk_from(A)
         hm = self.spacing.at(mx, my)
+        if hm > cap:
+            hm = cap
         if not self.hard_edge(t, i) and l > C_SPLIT * hm:
             self.splits += 1
             self.add_candidate(mx, my, t, A, B)
@@ -437,7 +448,7 @@ cdef class FrontalRows:
         alt = sqrt(rho * rho - 0.25 * l * l)
         px = mx + alt * nx
         py = my + alt * ny
-        self.add_candidate(px, py, t, A, B)
+        self.add_candidate_capped(px, py, hm + self.spacing.gradient_limit * alt, t, A, B)
 
     cdef inline bint hard_edge(self, int t, int k) noexcept nogil:
         """A boundary face, or the face of a protected wedge towards the unprotected mesh."""
@@ -657,12 +668,18 @@ cdef class FrontalRows:
         return 0
 
     cdef void add_candidate(self, double px, double py, int hint, int A, int B) noexcept nogil:
+        self.add_candidate_capped(px, py, INFINITY, hint, A, B)
+
+    cdef void add_candidate_capped(self, double px, double py, double h_cap, int hint, int A,
+                                   int B) noexcept nogil:
+        """Spacing-test P with radius a h(P), h no more than ``h_cap`` (the h of its frontal
+        face grown at the gradient limit over the altitude)."""
         cdef double r
         if not (isfinite(px) and isfinite(py)):
             # round-off on a degenerate sliver of the initial triangulation
             self.failed += 1
             return
-        r = self.a * self.spacing.at(px, py)
+        r = self.a * min(self.spacing.at(px, py), h_cap)
         if not (isfinite(r) and r > 0.0):
             self.failed += 1
             return

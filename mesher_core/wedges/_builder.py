@@ -39,6 +39,11 @@ RAY_CHUNK = 64
 #: Where a layer thins between close bodies, its thickness changes by at most this much per
 #: unit length along the wall: an abrupt step would leave slivers at the step's corner.
 THICKNESS_SLOPE = 0.5
+#: A quad of wedges is built only while it is convex with no corner above this (degrees):
+#: where rows from two faces of a concave corner (a blunt base and the wake leaving it)
+#: converge, the next quad folds flat, and protecting it would keep a 178-degree cell. (The
+#: shared geometries' layers have no quad corner above it.)
+WEDGE_MAX_ANGLE = 130.0
 
 
 @dataclass
@@ -124,6 +129,25 @@ def _limit_slope(thickness: np.ndarray, points: np.ndarray, closed: bool) -> np.
             j, k = i % n, (i + 1) % n
             t[j] = min(t[j], t[k] + step[j])
     return t
+
+
+def _quads_well_shaped(corners: list[np.ndarray], max_angle: float = WEDGE_MAX_ANGLE
+                       ) -> np.ndarray:
+    """Whether each quad (four ``(n, 2)`` arrays of corners in order round it) is strictly
+    convex with every interior angle at most ``max_angle`` degrees."""
+    edges = [corners[(k + 1) % 4] - corners[k] for k in range(4)]
+    turns = np.stack([edges[k - 1][:, 0] * edges[k][:, 1] - edges[k - 1][:, 1] * edges[k][:, 0]
+                      for k in range(4)])
+    convex = np.all(turns > 0, axis=0) | np.all(turns < 0, axis=0)
+    # The exterior angle at each corner is the turn between its edges; interior = 180 - it.
+    limit = np.cos(np.radians(180.0 - max_angle))
+    ok = convex
+    for k in range(4):
+        u, w = edges[k - 1], edges[k]
+        norms = np.linalg.norm(u, axis=1) * np.linalg.norm(w, axis=1)
+        cos_turn = np.einsum("ij,ij->i", u, w) / np.where(norms > 0, norms, 1.0)
+        ok &= (norms > 0) & (cos_turn <= limit)
+    return ok
 
 
 def _with_a_partner(go: np.ndarray, closed: bool) -> np.ndarray:
@@ -275,7 +299,16 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
                     h[stale] = spacing(new_pos[stale])
                     seen_at[stale] = f["d"][stale] + v[stale]
                 go[going] = top_width[going] <= SEAM_WIDTH * h[going]
-            go = _with_a_partner(go, s.closed)
+            n = len(pos)
+            left = np.arange(n if s.closed else n - 1)
+            right = (left + 1) % n
+            # A node goes only with a neighbour whose quad with it would be well shaped.
+            shaped = _quads_well_shaped([pos[left], pos[right], new_pos[right], new_pos[left]])
+            pair = go[left] & go[right] & shaped
+            paired = np.zeros(n, dtype=bool)
+            paired[left[pair]] = True
+            paired[right[pair]] = True
+            go = _with_a_partner(go & paired, s.closed)
             new_ids = np.full(len(pos), -1)
             moving = np.flatnonzero(go)
             new_ids[moving] = np.maximum(tri.insert_each(new_pos[moving]), -1)
@@ -283,10 +316,7 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
             result.nodes += int(advanced.sum())
             inserted_any |= bool(advanced.any())
             # protect the quads between neighbours that both advanced
-            n = len(pos)
-            left = np.arange(n if s.closed else n - 1)
-            right = (left + 1) % n
-            both = advanced[left] & advanced[right]
+            both = advanced[left] & advanced[right] & shaped
             quads = np.column_stack([f["ids"][left[both]], f["ids"][right[both]],
                                      new_ids[right[both]], new_ids[left[both]]])
             if len(quads):
