@@ -143,3 +143,19 @@ def test_meshes_conform_and_keep_their_angles(case, stretched):
         assert cells["min_angle"].min() >= 10.0, name
         certificate = mc.quality(mesh, geometry.tolerance)["certificate"]
         assert certificate["gamma_holds"], certificate["gamma_violations"]
+
+
+def test_a_coarse_polygon_keeps_its_single_layer():
+    """A regular hexagon, one face a side, with layers that need one row (K = 1): its turns
+    of exactly 60 degrees (as rounding gives them) do not split the string, and the single
+    row is not reopened away, so the wall keeps its layer."""
+    hexagon = [[0.5 * math.cos(-k * math.pi / 3), 0.5 * math.sin(-k * math.pi / 3)]
+               for k in range(6)]
+    geometry = mc.load_geometry({"format": "frod.geometry/1",
+                                 "curves": [far(circle(0, 0, 10, 8)), wall("hex", hexagon)],
+                                 "layers": {"thickness": 0.1, "max_aspect_ratio": 10}})
+    mesh = mc.generate(geometry)
+    assert_conforming(mesh, geometry)
+    layer = mesh.cell_data["layer"]
+    assert (layer == 0).sum() == 12  # one quad, two wedges, on each of the six faces
+    assert mc.cell_quality(mesh)["max_angle"].max() <= 130.0

@@ -263,6 +263,7 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
     top_base = [0]
     for f in fronts:
         f["top"] = np.full(len(f["ids"]), -1, dtype=np.int64)
+        f["top_row"] = np.full(len(f["ids"]), -1, dtype=np.int64)
     for row in range(law.n_layers + 2):
         inserted_any = False
         for fi, f in enumerate(fronts):
@@ -329,6 +330,7 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
                 # the column's latest wedges, by the column's left node
                 columns = f["top"]
                 columns[left[both][whole]] = np.arange(len(slots) // 2) + top_base[0]
+                f["top_row"][left[both][whole]] = row
                 top_pairs.append(found[whole])
                 top_base[0] += len(slots) // 2
             else:
@@ -357,6 +359,7 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
         result.slots = np.concatenate(wedge_slots)
         result.layers = np.concatenate(wedge_rows)
         pairs = np.concatenate(top_pairs)
-        latest = np.concatenate([f["top"][f["top"] >= 0] for f in fronts])
+        # A column of a single wedge keeps it: reopening it would leave that wall no layer.
+        latest = np.concatenate([f["top"][f["top_row"] >= 1] for f in fronts])
         result.outermost = pairs[latest].reshape(-1)
     return result

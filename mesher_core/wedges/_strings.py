@@ -21,6 +21,9 @@ __all__ = ["String", "build_strings", "CORNER_TURN_DEGREES"]
 
 #: A string splits where it turns convexly (away from the fluid) by more than this.
 CORNER_TURN_DEGREES = 60.0
+#: Turns within this of the limit (degrees) count as at it: a regular hexagon's corners,
+#: computed from rounded coordinates, came out a hair over or under 60 and split at random.
+TURN_ROUNDING = 1e-6
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,7 +124,7 @@ def _split_at_corners(chain, closed, faces, pts) -> list[String]:
         nodes.append(faces[chain[-1]][1])
         curves.append(faces[chain[-1]][2])
     n = len(nodes)
-    convex = _turns(pts, nodes) < -CORNER_TURN_DEGREES
+    convex = _turns(pts, nodes) < -(CORNER_TURN_DEGREES + TURN_ROUNDING)
     if not closed:
         convex[0] = convex[-1] = False     # the ends are the string's ends anyway
     corners = np.flatnonzero(convex).tolist()
