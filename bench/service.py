@@ -1,7 +1,7 @@
 """Throughput, latency and overhead of the HTTP meshing service, on loopback only.
 
 For each backend (``embedded``; ``rq`` with its own ``redis-server`` and one RQ worker per
-slot) and each job-slot setting, starts the service with a fresh data folder on 127.0.0.1 and:
+slot) and each job-slot setting, starts a service with a fresh data folder on 127.0.0.1 and:
 
 1. **unloaded**: ``--sequential`` jobs one after the other from a single client (nothing
    queues), each submitted with ``Prefer: wait`` and its MSH 4.1 file downloaded. The service
@@ -15,9 +15,12 @@ slot) and each job-slot setting, starts the service with a fresh data folder on 
    the same less the job's time queued and the in-process mesher time (the overhead that
    remains under load), and the slot time per job (slots / jobs/s). The ratio of the throughput
    of the last slot setting to the first is printed per backend (target: >= 1.7 for 2 slots
-   over 1 on the embedded backend).
+   over 1 on the embedded backend). Every slot setting has its own service, all started
+   together, and the loaded jobs go in ``--rounds`` chunks with the settings taking turns, so
+   that a drift in the machine's speed falls on every setting alike; the ratio is also
+   printed round by round.
 
-The run is bounded by ``--time-limit`` seconds per setting.
+Each chunk of jobs is bounded by ``--time-limit`` seconds.
 
     .venv/bin/python bench/service.py                 # 200 jobs, 20 clients, slots 1 and 2, both
     .venv/bin/python bench/service.py --jobs 50 --backend embedded   # quicker
@@ -27,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import json
 import os
 import resource
@@ -59,6 +63,7 @@ class _Run:
     abandoned: int = 0
     cpu: dict = field(default_factory=dict)  # CPU seconds used during the phase, by part
     in_process_s: float = float("nan")  # the mesher's time in this process around the phase
+    round_rates: list[float] = field(default_factory=list)  # jobs/s of each chunk of jobs
 
     @property
     def done(self) -> int:
@@ -123,7 +128,7 @@ async def _drive(url: str, body: bytes, engine: str, jobs: int, time_limit: floa
         started = time.monotonic()
         deadline = started + time_limit
         await asyncio.gather(*(client() for _ in range(run.clients)))
-        run.wall_s = time.monotonic() - started
+        run.wall_s += time.monotonic() - started
     run.abandoned += len(todo)
 
 
@@ -174,8 +179,11 @@ def main(argv: list[str] | None = None) -> int:
                         choices=["embedded", "rq"])
     parser.add_argument("--geometry", default="naca0012-euler")
     parser.add_argument("--engine", default="frod")
+    parser.add_argument("--rounds", type=int, default=4,
+                        help="the loaded jobs of each slot setting are sent in this many "
+                             "chunks, the settings taking turns")
     parser.add_argument("--time-limit", type=float, default=180.0,
-                        help="seconds per setting before the remaining jobs are abandoned")
+                        help="seconds per chunk of jobs before the rest are abandoned")
     parser.add_argument("--json", type=Path, help="also write the figures to this file")
     args = parser.parse_args(argv)
     slot_settings = [int(s) for s in args.slots.split(",")]
@@ -198,87 +206,122 @@ def main(argv: list[str] | None = None) -> int:
               f"{'job CPU':>7} "
               f"{'clt CPU':>7} {'busy':>5} {'ours':>5}")
     lines = []
+
+    def measure(stack: ServiceStack, run: _Run, jobs: int) -> None:
+        """Send ``jobs`` jobs to ``stack`` from ``run.clients`` clients; add to ``run``."""
+        done_before = run.done
+        wall_before = run.wall_s
+        before = stack.cpu_seconds()
+        before["client"] = _own_cpu_s()
+        machine_before = _machine_cpu()
+        asyncio.run(_drive(stack.url, body, args.engine, jobs, args.time_limit, run))
+        machine_after = _machine_cpu()
+        time.sleep(0.3)  # let the last job processes be reaped
+        after = stack.cpu_seconds()
+        after["client"] = _own_cpu_s()
+        # (The uncounted warm-up job of each chunk is included in the CPU time.)
+        for part in after:
+            run.cpu[part] = run.cpu.get(part, 0.0) + after[part] - before[part]
+        run.cpu["jobs_counted"] = run.cpu.get("jobs_counted", 0) + run.done - done_before + 1
+        busy, total = (b - a for a, b in zip(machine_before, machine_after))
+        run.cpu["busy_ticks"] = run.cpu.get("busy_ticks", 0) + busy
+        run.cpu["total_ticks"] = run.cpu.get("total_ticks", 0) + total
+        run.round_rates.append((run.done - done_before) / (run.wall_s - wall_before)
+                               if run.wall_s > wall_before else 0.0)
+
     for backend in args.backend:
+        phases: list[tuple[int, _Run]] = []
+        with contextlib.ExitStack() as cleanup:
+            # Every slot setting has its own service, all started at once: the loaded phases
+            # alternate between them in rounds, so that a drift in the machine's speed (a
+            # shared host) falls on every setting alike instead of on whichever ran last.
+            stacks = {}
+            for slots in slot_settings:
+                folder = cleanup.enter_context(
+                    tempfile.TemporaryDirectory(prefix=f"frod-bench-{backend}-{slots}-"))
+                stacks[slots] = ServiceStack(Path(folder), backend, slots=slots)
+                cleanup.callback(stacks[slots].stop)
+                stacks[slots].start()
+            runs = {}
+            for slots in slot_settings:
+                if args.sequential:
+                    run = runs[slots, 1] = _Run(backend, slots, 1)
+                    mesher_times = _in_process_mesher_times(document, args.engine, 10)
+                    measure(stacks[slots], run, args.sequential)
+                    mesher_times += _in_process_mesher_times(document, args.engine, 10)
+                    run.in_process_s = statistics.median(mesher_times)
+                    phases.append((slots, run))
+            loaded_times = _in_process_mesher_times(document, args.engine, 10)
+            for round_index in range(args.rounds):
+                share = args.jobs // args.rounds + (round_index < args.jobs % args.rounds)
+                for slots in slot_settings:
+                    run = runs.setdefault((slots, args.clients),
+                                          _Run(backend, slots, args.clients))
+                    measure(stacks[slots], run, share)
+            loaded_times += _in_process_mesher_times(document, args.engine, 10)
+            for slots in slot_settings:
+                run = runs[slots, args.clients]
+                run.in_process_s = statistics.median(loaded_times)
+                phases.append((slots, run))
         rates = {}
-        for slots in slot_settings:
-            with tempfile.TemporaryDirectory(prefix=f"frod-bench-{backend}-") as folder:
-                stack = ServiceStack(Path(folder), backend, slots=slots)
-                stack.start()
-                try:
-                    phases = []
-                    for clients, jobs in ((1, args.sequential), (args.clients, args.jobs)):
-                        if not jobs:
-                            continue
-                        run = _Run(backend, slots, clients)
-                        # The machine's speed drifts (a shared host): the mesher is timed in
-                        # this process right before and right after each phase.
-                        mesher_times = _in_process_mesher_times(document, args.engine, 10)
-                        before = stack.cpu_seconds()
-                        before["client"] = _own_cpu_s()
-                        machine_before = _machine_cpu()
-                        asyncio.run(_drive(stack.url, body, args.engine, jobs, args.time_limit,
-                                           run))
-                        machine_after = _machine_cpu()
-                        time.sleep(0.3)  # let the last job processes be reaped
-                        after = stack.cpu_seconds()
-                        after["client"] = _own_cpu_s()
-                        mesher_times += _in_process_mesher_times(document, args.engine, 10)
-                        run.in_process_s = statistics.median(mesher_times)
-                        # (The uncounted warm-up job of each phase is included: n + 1 jobs.)
-                        run.cpu = {part: (after[part] - before[part]) / (run.done + 1)
-                                   for part in after}
-                        busy, total = (b - a for a, b in zip(machine_before, machine_after))
-                        run.cpu["machine_busy"] = busy / total if total else float("nan")
-                        run.cpu["bench_share"] = (
-                            sum(after[p] - before[p] for p in after) / (total / _TICK)
-                            if total else float("nan"))
-                        phases.append(run)
-                finally:
-                    stack.stop()
-            for run in phases:
-                # Unloaded: all of submit-to-downloaded is service overhead but the meshing;
-                # loaded: the time queued behind other jobs is taken out as well.
-                overhead = [lat - run.in_process_s - (q if run.clients > 1 else 0.0)
-                            for lat, q in zip(run.latencies, run.queued)]
-                figures = {
-                    "backend": backend, "slots": slots, "clients": run.clients,
-                    "done": run.done, "failed": len(run.failures), "abandoned": run.abandoned,
-                    "wall_s": run.wall_s, "jobs_per_s": run.rate,
-                    "p50_s": percentile(run.latencies, 50), "p99_s": percentile(run.latencies, 99),
-                    "in_process_mesher_s": run.in_process_s,
-                    "overhead_p50_s": percentile(overhead, 50),
-                    "overhead_p99_s": percentile(overhead, 99),
-                    "slot_s_per_job": slots / run.rate if run.rate else float("nan"),
-                    "api_cpu_s_per_job": run.cpu.get("api", float("nan")),
-                    "job_cpu_s_per_job": run.cpu.get("jobs", float("nan")),
-                    "client_cpu_s_per_job": run.cpu.get("client", float("nan")),
-                    "machine_busy": run.cpu.get("machine_busy", float("nan")),
-                    "benchmark_share_of_machine": run.cpu.get("bench_share", float("nan")),
-                    "median_job_mesher_s": statistics.median(run.mesher_s) if run.done
-                    else float("nan")}
-                report["runs"].append(figures)
-                f = figures
-                lines.append(f"{backend:>8} {slots:>5} {run.clients:>7} {run.done:>5} "
-                             f"{f['failed']:>4} {run.abandoned:>4} {run.rate:>7.2f} "
-                             f"{_ms(f['p50_s']):>8} {_ms(f['p99_s']):>8} "
-                             f"{_ms(f['overhead_p50_s']):>8} {_ms(f['overhead_p99_s']):>8} "
-                             f"{_ms(f['slot_s_per_job']):>11} "
-                             f"{_ms(f['in_process_mesher_s']):>7} "
-                             f"{_ms(f['median_job_mesher_s']):>10} "
-                             f"{_ms(f['api_cpu_s_per_job']):>7} "
-                             f"{_ms(f['job_cpu_s_per_job']):>7} "
-                             f"{_ms(f['client_cpu_s_per_job']):>7} "
-                             f"{f['machine_busy']:>5.0%} {f['benchmark_share_of_machine']:>5.0%}")
+        for slots, run in phases:
+            # Unloaded: all of submit-to-downloaded is service overhead but the meshing;
+            # loaded: the time queued behind other jobs is taken out as well.
+            overhead = [lat - run.in_process_s - (q if run.clients > 1 else 0.0)
+                        for lat, q in zip(run.latencies, run.queued)]
+            counted = run.cpu.get("jobs_counted", 0) or 1
+            figures = {
+                "backend": backend, "slots": slots, "clients": run.clients,
+                "done": run.done, "failed": len(run.failures), "abandoned": run.abandoned,
+                "wall_s": run.wall_s, "jobs_per_s": run.rate, "round_rates": run.round_rates,
+                "p50_s": percentile(run.latencies, 50), "p99_s": percentile(run.latencies, 99),
+                "in_process_mesher_s": run.in_process_s,
+                "overhead_p50_s": percentile(overhead, 50),
+                "overhead_p99_s": percentile(overhead, 99),
+                "slot_s_per_job": slots / run.rate if run.rate else float("nan"),
+                "api_cpu_s_per_job": run.cpu.get("api", float("nan")) / counted,
+                "job_cpu_s_per_job": run.cpu.get("jobs", float("nan")) / counted,
+                "client_cpu_s_per_job": run.cpu.get("client", float("nan")) / counted,
+                "machine_busy": (run.cpu["busy_ticks"] / run.cpu["total_ticks"]
+                                 if run.cpu.get("total_ticks") else float("nan")),
+                "benchmark_share_of_machine": (
+                    sum(run.cpu.get(p, 0.0) for p in ("api", "jobs", "client"))
+                    / (run.cpu["total_ticks"] / _TICK) if run.cpu.get("total_ticks")
+                    else float("nan")),
+                "median_job_mesher_s": statistics.median(run.mesher_s) if run.done
+                else float("nan")}
+            report["runs"].append(figures)
+            f = figures
+            lines.append(f"{backend:>8} {slots:>5} {run.clients:>7} {run.done:>5} "
+                         f"{f['failed']:>4} {run.abandoned:>4} {run.rate:>7.2f} "
+                         f"{_ms(f['p50_s']):>8} {_ms(f['p99_s']):>8} "
+                         f"{_ms(f['overhead_p50_s']):>8} {_ms(f['overhead_p99_s']):>8} "
+                         f"{_ms(f['slot_s_per_job']):>11} "
+                         f"{_ms(f['in_process_mesher_s']):>7} "
+                         f"{_ms(f['median_job_mesher_s']):>10} "
+                         f"{_ms(f['api_cpu_s_per_job']):>7} "
+                         f"{_ms(f['job_cpu_s_per_job']):>7} "
+                         f"{_ms(f['client_cpu_s_per_job']):>7} "
+                         f"{f['machine_busy']:>5.0%} {f['benchmark_share_of_machine']:>5.0%}")
+            print(lines[-1], flush=True)
+            if run.clients > 1:
+                lines.append(f"{'':>8} rounds' jobs/s: "
+                             + ", ".join(f"{r:.2f}" for r in run.round_rates))
                 print(lines[-1], flush=True)
-                for failure in sorted(set(run.failures))[:5]:
-                    print(f"      failure: {failure}")
-                failed |= bool(run.failures or run.abandoned)
-            rates[slots] = phases[-1].rate
-        if len(slot_settings) >= 2 and rates[slot_settings[0]]:
-            first, last = slot_settings[0], slot_settings[-1]
-            speedup = rates[last] / rates[first]
+                rates[slots] = run
+            for failure in sorted(set(run.failures))[:5]:
+                print(f"      failure: {failure}")
+            failed |= bool(run.failures or run.abandoned)
+        if len(slot_settings) >= 2 and slot_settings[0] in rates and rates[slot_settings[0]].rate:
+            first, last = rates[slot_settings[0]], rates[slot_settings[-1]]
+            speedup = last.rate / first.rate
+            # each round's settings ran back to back: their ratio, round by round
+            by_round = [b / a for a, b in zip(first.round_rates, last.round_rates) if a]
             report.setdefault("speedup", {})[backend] = speedup
-            lines.append(f"{backend}: throughput {last} slots / {first} slot(s): {speedup:.2f}x")
+            report.setdefault("speedup_by_round", {})[backend] = by_round
+            lines.append(f"{backend}: throughput {last.slots} slots / {first.slots} slot(s): "
+                         f"{speedup:.2f}x (round by round: "
+                         + ", ".join(f"{r:.2f}" for r in by_round) + ")")
             print(lines[-1], flush=True)
     print()
     print("ms; ovh = submit-to-downloaded minus the in-process mesher time (in-proc, timed "
