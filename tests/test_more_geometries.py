@@ -8,7 +8,9 @@ the largest angles asked of the shared stretched cases.
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -159,3 +161,30 @@ def test_a_coarse_polygon_keeps_its_single_layer():
     layer = mesh.cell_data["layer"]
     assert (layer == 0).sum() == 12  # one quad, two wedges, on each of the six faces
     assert mc.cell_quality(mesh)["max_angle"].max() <= 130.0
+
+
+# Made-up geometries kept from a robustness sweep (tests/data/geometries), with the bounds
+# they now meet and what they reached before the fixes named.
+SWEEP_CASES = {
+    # flap under the main element with gaps of 0.004-0.011: a new node that saw the main
+    # element's trailing-edge face under a flat angle (143.5 degrees)
+    "three-element-tight": (140.0, 10.0),
+    # 15 degrees of incidence, open trailing edge with a corner, wake: 143.4
+    "naca0021-a15-open-wake-corner": (140.0, 10.0),
+    # a 100x jump of boundary spacing along one body: 172 degrees, min 0.68
+    "varying-spacing-abrupt": (160.0, 5.0),
+    # sharp trailing edge whose wake starts with faces 8x its own: a 2-degree needle
+    "naca2412-a0-closed-wake": (140.0, 10.0),
+}
+
+
+@pytest.mark.parametrize("name", sorted(SWEEP_CASES))
+def test_sweep_geometries_keep_their_angles(name):
+    max_angle, min_angle = SWEEP_CASES[name]
+    path = Path(__file__).parent / "data" / "geometries" / f"{name}.json"
+    geometry = mc.load_geometry(json.loads(path.read_text()))
+    mesh = mc.generate(geometry)
+    assert_conforming(mesh, geometry)
+    cells = mc.cell_quality(mesh)
+    assert cells["max_angle"].max() <= max_angle
+    assert cells["min_angle"].min() >= min_angle

@@ -10,7 +10,7 @@ a row can hold the next row's frontal edges, so each row only looks there.
 
 from libc.stdlib cimport malloc, realloc, free
 from libc.string cimport memset
-from libc.math cimport sqrt, floor, frexp, ldexp, isfinite, INFINITY
+from libc.math cimport sqrt, floor, frexp, ldexp, isfinite, INFINITY, cos, M_PI
 import numpy as np
 cimport numpy as cnp
 
@@ -36,6 +36,9 @@ MAX_SEARCH = 4096
 #: a node that passes the node test but nearly touches a wall (thin trailing edges) would
 #: make a sliver with that wall face.
 BOUNDARY_CLEARANCE = 0.5
+#: ... and no new node may see a boundary face under an angle above this (degrees): the cell it
+#: would make on the face (which is never split) would be that flat.
+BOUNDARY_FLAT_ANGLE = 150.0
 
 #: Closing rows put a node at the circumcentre of a cell above the closing angle only when
 #: the circumradius is at least this share of the spacing radius a h (cells squeezed between
@@ -54,7 +57,7 @@ CONSTANTS = {"CLOSE_ANGLE": CLOSE_ANGLE, "CLOSE_MIN_RADIUS": CLOSE_MIN_RADIUS,
              "MAX_CLOSING_ROWS": MAX_CLOSING_ROWS,
              "GOOD_RATIO": GOOD_RATIO, "GOOD_SIZE": GOOD_SIZE, "SPLIT_FACTOR": SPLIT_FACTOR,
              "CLIP_MARGIN": CLIP_MARGIN, "MAX_SEARCH": MAX_SEARCH,
-             "BOUNDARY_CLEARANCE": BOUNDARY_CLEARANCE}
+             "BOUNDARY_CLEARANCE": BOUNDARY_CLEARANCE, "BOUNDARY_FLAT_ANGLE": BOUNDARY_FLAT_ANGLE}
 
 cdef double C_GOOD_RATIO2 = GOOD_RATIO * GOOD_RATIO
 cdef double C_GOOD_SIZE = GOOD_SIZE
@@ -64,6 +67,7 @@ cdef double TWO_OVER_SQRT3 = 1.1547005383792515
 cdef int C_MAX_SEARCH = MAX_SEARCH
 cdef double C_CLEARANCE2 = BOUNDARY_CLEARANCE * BOUNDARY_CLEARANCE
 cdef double C_CLOSE_MIN = CLOSE_MIN_RADIUS
+cdef double C_COS_FLAT = cos(BOUNDARY_FLAT_ANGLE * M_PI / 180.0)
 
 
 cdef inline int nxt(int i) noexcept nogil:
@@ -467,7 +471,37 @@ cdef class FrontalRows:
             if seg_dist2(px, py, self.tri.xy[2 * a], self.tri.xy[2 * a + 1], self.tri.xy[2 * b],
                          self.tri.xy[2 * b + 1]) < C_CLEARANCE2 * r * r:
                 return True
+            # A face far longer than the local h (a coarse face beside fine ones) cannot be
+            # split: a node that would see it under a flat angle makes it a flat cell.
+            ux = self.tri.xy[2 * a] - px
+            uy = self.tri.xy[2 * a + 1] - py
+            vx = self.tri.xy[2 * b] - px
+            vy = self.tri.xy[2 * b + 1] - py
+            if ux * vx + uy * vy < C_COS_FLAT * sqrt((ux * ux + uy * uy) * (vx * vx + vy * vy)):
+                return True
         return False
+
+    cdef bint flat_on_boundary(self, int v) noexcept nogil:
+        """Whether the new vertex v sees a boundary face of its fan under an angle above
+        ``BOUNDARY_FLAT_ANGLE`` (the spacing test looks at the faces near v only as far as its
+        radius reaches; a coarse face farther off can still end up opposite v)."""
+        cdef int t0 = self.tri.vtri[v], t = t0, j, a, b, guard = 0
+        cdef double ux, uy, wx, wy
+        while True:
+            j = 0 if self.tri.tv[3 * t] == v else (1 if self.tri.tv[3 * t + 1] == v else 2)
+            if self.hard_edge(t, j):
+                a = self.tri.tv[3 * t + nxt(j)]
+                b = self.tri.tv[3 * t + prv(j)]
+                ux = self.tri.xy[2 * a] - self.tri.xy[2 * v]
+                uy = self.tri.xy[2 * a + 1] - self.tri.xy[2 * v + 1]
+                wx = self.tri.xy[2 * b] - self.tri.xy[2 * v]
+                wy = self.tri.xy[2 * b + 1] - self.tri.xy[2 * v + 1]
+                if ux * wx + uy * wy < C_COS_FLAT * sqrt((ux * ux + uy * uy) * (wx * wx + wy * wy)):
+                    return True
+            t = self.tri.tn[3 * t + nxt(j)] // 3
+            guard += 1
+            if t == t0 or guard > 1000:
+                return False
 
     cdef bint near_old_node(self, double px, double py, double r, int start, int skip_a,
                             int skip_b) noexcept nogil:
@@ -829,6 +863,10 @@ cdef class FrontalRows:
                         # Start the walk beside the node's frontal edge: the triangle slot found by
                         # the spacing test may have been destroyed and reused far away since.
                         v = tri.insert(self.nx_[k], self.ny_[k], tri.vtri[self.nvertex[k]])
+                        if v >= 0 and self.flat_on_boundary(v) and tri.remove_vertex(v) == 0:
+                            # (found only now: the face was beyond the spacing search's reach)
+                            self.discarded += 1
+                            continue
                         if v >= 0:
                             if self.reserve_vh(v + 1) != 0:
                                 status = -1
