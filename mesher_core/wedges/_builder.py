@@ -135,19 +135,18 @@ def _quads_well_shaped(corners: list[np.ndarray], max_angle: float = WEDGE_MAX_A
                        ) -> np.ndarray:
     """Whether each quad (four ``(n, 2)`` arrays of corners in order round it) is strictly
     convex with every interior angle at most ``max_angle`` degrees."""
-    edges = [corners[(k + 1) % 4] - corners[k] for k in range(4)]
-    turns = np.stack([edges[k - 1][:, 0] * edges[k][:, 1] - edges[k - 1][:, 1] * edges[k][:, 0]
-                      for k in range(4)])
-    convex = np.all(turns > 0, axis=0) | np.all(turns < 0, axis=0)
-    # The exterior angle at each corner is the turn between its edges; interior = 180 - it.
+    x = np.stack([c[:, 0] for c in corners])  # (4, n)
+    y = np.stack([c[:, 1] for c in corners])
+    ex, ey = np.roll(x, -1, axis=0) - x, np.roll(y, -1, axis=0) - y  # edge k: corner k to k + 1
+    px, py = np.roll(ex, 1, axis=0), np.roll(ey, 1, axis=0)            # the edge before it
+    cross = px * ey - py * ex
+    convex = np.all(cross > 0, axis=0) | np.all(cross < 0, axis=0)
+    # Interior angle = 180 - the turn between an edge and the next: at most max_angle when
+    # the turn's cosine is at most cos(180 - max_angle).
     limit = np.cos(np.radians(180.0 - max_angle))
-    ok = convex
-    for k in range(4):
-        u, w = edges[k - 1], edges[k]
-        norms = np.linalg.norm(u, axis=1) * np.linalg.norm(w, axis=1)
-        cos_turn = np.einsum("ij,ij->i", u, w) / np.where(norms > 0, norms, 1.0)
-        ok &= (norms > 0) & (cos_turn <= limit)
-    return ok
+    lengths = np.sqrt((px * px + py * py) * (ex * ex + ey * ey))
+    return convex & np.all(px * ex + py * ey <= limit * lengths, axis=0) & np.all(lengths > 0,
+                                                                                    axis=0)
 
 
 def _with_a_partner(go: np.ndarray, closed: bool) -> np.ndarray:
