@@ -303,8 +303,13 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
             left = np.arange(n if s.closed else n - 1)
             right = (left + 1) % n
             # A node goes only with a neighbour whose quad with it would be well shaped.
-            shaped = _quads_well_shaped([pos[left], pos[right], new_pos[right], new_pos[left]])
-            pair = go[left] & go[right] & shaped
+            pair = go[left] & go[right]
+            both_go = np.flatnonzero(pair)
+            shaped = np.zeros(len(left), dtype=bool)
+            l_go, r_go = left[both_go], right[both_go]
+            shaped[both_go] = _quads_well_shaped([pos[l_go], pos[r_go], new_pos[r_go],
+                                                  new_pos[l_go]])
+            pair &= shaped
             paired = np.zeros(n, dtype=bool)
             paired[left[pair]] = True
             paired[right[pair]] = True
