@@ -91,6 +91,15 @@ cdef inline double seg_dist2(double px, double py, double ax, double ay,
     return qx * qx + qy * qy
 
 
+cdef inline bint wider_than(const double* xy, double px, double py, int a, int b,
+                            double cos_limit) noexcept nogil:
+    """Whether vertices a and b are seen from P under an angle whose cosine is below
+    ``cos_limit`` (an angle wider than the limit)."""
+    cdef double ux = xy[2 * a] - px, uy = xy[2 * a + 1] - py
+    cdef double vx = xy[2 * b] - px, vy = xy[2 * b + 1] - py
+    return ux * vx + uy * vy < cos_limit * sqrt((ux * ux + uy * uy) * (vx * vx + vy * vy))
+
+
 cdef class FrontalRows:
     """Runs isotropic frontal rows on a classified constrained triangulation.
 
@@ -354,17 +363,12 @@ cdef class FrontalRows:
 
     cdef int obtuse_corner(self, int t) noexcept nogil:
         """The corner (0..2) of t whose angle exceeds the closing angle, or -1."""
-        cdef int k, a, b, c
-        cdef double ux, uy, vx, vy
+        cdef int k, a
         for k in range(3):
             a = self.tri.tv[3 * t + k]
-            b = self.tri.tv[3 * t + nxt(k)]
-            c = self.tri.tv[3 * t + prv(k)]
-            ux = self.tri.xy[2 * b] - self.tri.xy[2 * a]
-            uy = self.tri.xy[2 * b + 1] - self.tri.xy[2 * a + 1]
-            vx = self.tri.xy[2 * c] - self.tri.xy[2 * a]
-            vy = self.tri.xy[2 * c + 1] - self.tri.xy[2 * a + 1]
-            if ux * vx + uy * vy < self.cos_gamma * sqrt((ux * ux + uy * uy) * (vx * vx + vy * vy)):
+            if wider_than(self.tri.xy, self.tri.xy[2 * a], self.tri.xy[2 * a + 1],
+                          self.tri.tv[3 * t + nxt(k)], self.tri.tv[3 * t + prv(k)],
+                          self.cos_gamma):
                 return k
         return -1
 
@@ -473,11 +477,7 @@ cdef class FrontalRows:
                 return True
             # A face far longer than the local h (a coarse face beside fine ones) cannot be
             # split: a node that would see it under a flat angle makes it a flat cell.
-            ux = self.tri.xy[2 * a] - px
-            uy = self.tri.xy[2 * a + 1] - py
-            vx = self.tri.xy[2 * b] - px
-            vy = self.tri.xy[2 * b + 1] - py
-            if ux * vx + uy * vy < C_COS_FLAT * sqrt((ux * ux + uy * uy) * (vx * vx + vy * vy)):
+            if wider_than(self.tri.xy, px, py, a, b, C_COS_FLAT):
                 return True
         return False
 
@@ -485,19 +485,13 @@ cdef class FrontalRows:
         """Whether the new vertex v sees a boundary face of its fan under an angle above
         ``BOUNDARY_FLAT_ANGLE`` (the spacing test looks at the faces near v only as far as its
         radius reaches; a coarse face farther off can still end up opposite v)."""
-        cdef int t0 = self.tri.vtri[v], t = t0, j, a, b, guard = 0
-        cdef double ux, uy, wx, wy
+        cdef int t0 = self.tri.vtri[v], t = t0, j, guard = 0
         while True:
             j = 0 if self.tri.tv[3 * t] == v else (1 if self.tri.tv[3 * t + 1] == v else 2)
-            if self.hard_edge(t, j):
-                a = self.tri.tv[3 * t + nxt(j)]
-                b = self.tri.tv[3 * t + prv(j)]
-                ux = self.tri.xy[2 * a] - self.tri.xy[2 * v]
-                uy = self.tri.xy[2 * a + 1] - self.tri.xy[2 * v + 1]
-                wx = self.tri.xy[2 * b] - self.tri.xy[2 * v]
-                wy = self.tri.xy[2 * b + 1] - self.tri.xy[2 * v + 1]
-                if ux * wx + uy * wy < C_COS_FLAT * sqrt((ux * ux + uy * uy) * (wx * wx + wy * wy)):
-                    return True
+            if self.hard_edge(t, j) and wider_than(
+                    self.tri.xy, self.tri.xy[2 * v], self.tri.xy[2 * v + 1],
+                    self.tri.tv[3 * t + nxt(j)], self.tri.tv[3 * t + prv(j)], C_COS_FLAT):
+                return True
             t = self.tri.tn[3 * t + nxt(j)] // 3
             guard += 1
             if t == t0 or guard > 1000:
