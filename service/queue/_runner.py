@@ -137,8 +137,8 @@ def execute_job(geometry_doc: dict, engine: str, *, progress_cb: ProgressCallbac
     -------
     status : {"succeeded", "failed", "canceled"}
     details : dict
-        ``summary`` (points, triangles, mesher_s) when it succeeded, ``error`` (a problem
-        document) when it failed.
+        ``summary`` (points, triangles, mesher_s, tolerance) when it succeeded, ``error`` (a
+        problem document) when it failed.
     files : dict of str to bytes
         ``mesh`` (canonical ``.npz``) when it succeeded, else empty.
     """
