@@ -38,6 +38,17 @@ cdef inline int grow_to(int cap, int n) noexcept nogil:
 cdef int MAX_WALK_FACTOR = 4
 
 
+cdef const cnp.int64_t[::1] _slot_ids(Triangulation tri, triangle_ids):
+    """``triangle_ids`` as int64 slot ids of ``tri``, each checked (IndexError if not a slot)."""
+    cdef const cnp.int64_t[::1] ids = np.ascontiguousarray(triangle_ids,
+                                                           dtype=np.int64).reshape(-1)
+    cdef Py_ssize_t k
+    for k in range(ids.shape[0]):
+        if not (0 <= ids[k] < tri.nt):
+            raise IndexError(f"no triangle slot {ids[k]}")
+    return ids
+
+
 cdef class Triangulation:
     """A constrained Delaunay triangulation of points in the plane.
 
@@ -1178,16 +1189,13 @@ cdef class Triangulation:
 
     def slot_vertices(self, triangle_ids):
         """(n, 3) vertex ids of the given triangle slots."""
-        cdef const cnp.int64_t[::1] ids = np.ascontiguousarray(triangle_ids,
-                                                               dtype=np.int64).reshape(-1)
+        cdef const cnp.int64_t[::1] ids = _slot_ids(self, triangle_ids)
         out = np.empty((ids.shape[0], 3), dtype=np.int64)
         cdef cnp.int64_t[:, ::1] o = out
         cdef Py_ssize_t k
         cdef long long t
         for k in range(ids.shape[0]):
             t = ids[k]
-            if not (0 <= t < self.nt):
-                raise IndexError(f"no triangle slot {t}")
             o[k, 0] = self.tv[3 * t]
             o[k, 1] = self.tv[3 * t + 1]
             o[k, 2] = self.tv[3 * t + 2]
@@ -1286,17 +1294,12 @@ cdef class Triangulation:
 
     def flags(self, triangle_ids):
         """Per-triangle flag bits (2 protected, 4 outside) for the given slot ids."""
-        cdef const cnp.int64_t[::1] ids = np.ascontiguousarray(triangle_ids,
-                                                               dtype=np.int64).reshape(-1)
+        cdef const cnp.int64_t[::1] ids = _slot_ids(self, triangle_ids)
         out = np.empty(ids.shape[0], dtype=np.uint8)
         cdef unsigned char[::1] o = out
         cdef Py_ssize_t k
-        cdef long long t
         for k in range(ids.shape[0]):
-            t = ids[k]
-            if not (0 <= t < self.nt):
-                raise IndexError(f"no triangle slot {t}")
-            o[k] = self.tf[t]
+            o[k] = self.tf[ids[k]]
         return out
 
     def check(self):
