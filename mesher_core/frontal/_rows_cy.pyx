@@ -91,6 +91,11 @@ cdef inline double seg_dist2(double px, double py, double ax, double ay,
     return qx * qx + qy * qy
 
 
+cdef inline int corner_of(const int* tv, int t, int v) noexcept nogil:
+    """Which corner (0..2) of triangle t is vertex v (walks round v's fan use it)."""
+    return 0 if tv[3 * t] == v else (1 if tv[3 * t + 1] == v else 2)
+
+
 cdef inline bint wider_than(const double* xy, double px, double py, int a, int b,
                             double cos_limit) noexcept nogil:
     """Whether vertices a and b are seen from P under an angle whose cosine is below
@@ -487,7 +492,7 @@ cdef class FrontalRows:
         radius reaches; a coarse face farther off can still end up opposite v)."""
         cdef int t0 = self.tri.vtri[v], t = t0, j, guard = 0
         while True:
-            j = 0 if self.tri.tv[3 * t] == v else (1 if self.tri.tv[3 * t + 1] == v else 2)
+            j = corner_of(self.tri.tv, t, v)
             if self.hard_edge(t, j) and wider_than(
                     self.tri.xy, self.tri.xy[2 * v], self.tri.xy[2 * v + 1],
                     self.tri.tv[3 * t + nxt(j)], self.tri.tv[3 * t + prv(j)], C_COS_FLAT):
@@ -780,7 +785,7 @@ cdef class FrontalRows:
                     self.tri.tmark[t] = self.tri.epoch
                     if self.push_candidate(t) != 0:
                         return -1
-                j = 0 if self.tri.tv[3 * t] == v else (1 if self.tri.tv[3 * t + 1] == v else 2)
+                j = corner_of(self.tri.tv, t, v)
                 t = self.tri.tn[3 * t + nxt(j)] // 3
                 guard += 1
                 if t == t0 or guard > 1000:
