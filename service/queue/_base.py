@@ -517,7 +517,7 @@ class JobQueue(abc.ABC):
 
         def measure(handle: Any) -> None:
             mesh = unpack_mesh(self._verified_result(job, "mesh"))
-            report = mesh_report(mesh, job.result.get("summary") or {})
+            report = mesh_report(mesh, job.result["summary"])
             handle.write(json.dumps(report, allow_nan=False, default=float).encode("utf-8"))
 
         return json.loads(self._derived_file(job, "report.json", measure).read_bytes())

@@ -66,11 +66,11 @@ def unpack_mesh(data: bytes) -> Mesh:
 
 def mesh_report(mesh: Mesh, summary: dict) -> dict:
     """The quality report of a job's mesh: :func:`mesher_core.quality` at the geometry's
-    tolerance, plus ``mesher_s``.
+    tolerance, plus ``mesher_s`` (both from the job's ``summary``).
 
     Made when it is first asked for, not by the job: most clients only download the mesh, and
     measuring it took as long as writing it.
     """
-    report = dict(mesher_core.quality(mesh, summary.get("tolerance", 0.6)))
+    report = dict(mesher_core.quality(mesh, summary["tolerance"]))
     report["mesher_s"] = summary["mesher_s"]
     return report
