@@ -331,11 +331,10 @@ class _Supervisor:
         folder = self.queue.job_dir(job_id)
         geometry = self.store.geometry(job_id)  # None: submitted with geometry.json only
         inline = geometry is not None and len(geometry) <= self.inline_geometry_bytes
-        written = False
-        if geometry is not None and not (inline and self.spares):
-            # Made again from the store whenever the job starts: it needs no fsync.
+        # geometry.json is made again from the store whenever the job starts: it needs no
+        # fsync. A spare handed a large geometry reads it at once, so it is written first.
+        if geometry is not None and not inline:
             write_atomically(folder / "geometry.json", geometry, durable=False)
-            written = True
         while self.spares:
             spare = self.spares.pop(0)
             try:
@@ -345,7 +344,7 @@ class _Supervisor:
                 spare.kill()
                 spare.reap(kill=True)
                 spare.close()
-        if geometry is not None and not written:
+        if inline:
             write_atomically(folder / "geometry.json", geometry, durable=False)
         return JobProcess(self._context, folder, **options)
 
