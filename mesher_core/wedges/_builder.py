@@ -149,21 +149,13 @@ def _quads_well_shaped(corners: list[np.ndarray], max_angle: float = WEDGE_MAX_A
                                                                                     axis=0)
 
 
-def _with_a_partner(go: np.ndarray, closed: bool) -> np.ndarray:
-    """Drop the nodes of ``go`` with neither neighbour in it: a lone node makes no quad, only
-    a spike whose sides are slivers against the wedges beside it."""
-    go = go.copy()
-    while True:
-        if closed:
-            partner = np.roll(go, 1) | np.roll(go, -1)
-        else:
-            partner = np.zeros_like(go)
-            partner[1:] |= go[:-1]
-            partner[:-1] |= go[1:]
-        lone = go & ~partner
-        if not lone.any():
-            return go
-        go &= ~lone
+def _in_a_pair(pairs: np.ndarray, left: np.ndarray, right: np.ndarray, n: int) -> np.ndarray:
+    """Which of ``n`` string nodes are an end of a neighbour pair ``(left[k], right[k])``
+    marked in ``pairs``."""
+    ends = np.zeros(n, dtype=bool)
+    ends[left[pairs]] = True
+    ends[right[pairs]] = True
+    return ends
 
 
 def _free_distance(origins: np.ndarray, normals: np.ndarray, own: np.ndarray,
@@ -302,18 +294,16 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
             n = len(pos)
             left = np.arange(n if s.closed else n - 1)
             right = (left + 1) % n
-            # A node goes only with a neighbour whose quad with it would be well shaped.
+            # A node goes only with a neighbour that goes too and whose quad with it would be
+            # well shaped: a lone node would make no quad, only a spike whose sides are
+            # slivers against the wedges beside it.
             pair = go[left] & go[right]
             both_go = np.flatnonzero(pair)
             shaped = np.zeros(len(left), dtype=bool)
             l_go, r_go = left[both_go], right[both_go]
             shaped[both_go] = _quads_well_shaped([pos[l_go], pos[r_go], new_pos[r_go],
                                                   new_pos[l_go]])
-            pair &= shaped
-            paired = np.zeros(n, dtype=bool)
-            paired[left[pair]] = True
-            paired[right[pair]] = True
-            go = _with_a_partner(go & paired, s.closed)
+            go &= _in_a_pair(pair & shaped, left, right, n)
             new_ids = np.full(len(pos), -1)
             moving = np.flatnonzero(go)
             new_ids[moving] = np.maximum(tri.insert_each(new_pos[moving]), -1)
@@ -341,10 +331,9 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
                 whole = np.zeros(0, dtype=bool)
             # A node in no whole quad (its neighbours were refused, or another string's nodes
             # broke the quad's diagonal) would stand alone beside the wedges: take it out.
-            in_quad = np.zeros(n, dtype=bool)
-            in_quad[left[both][whole]] = True
-            in_quad[right[both][whole]] = True
-            for i in np.flatnonzero(advanced & ~in_quad):
+            in_quad = np.zeros(len(left), dtype=bool)   # per neighbour pair
+            in_quad[both] = whole
+            for i in np.flatnonzero(advanced & ~_in_a_pair(in_quad, left, right, n)):
                 if tri.remove_point(int(new_ids[i])):
                     advanced[i] = False
                     result.nodes -= 1
