@@ -192,6 +192,12 @@ def test_spare_job_processes_killed_while_waiting_cost_no_job(client, server, pi
     assert len(spares) >= 2, spares
     for pid in spares:
         os.kill(pid, signal.SIGKILL)
+    # Dead before the job comes: a spare killed at the very moment it is handed its job is a
+    # job process killed mid-job, which fails the job (tests/test_service_faults.py). A busy
+    # machine can take a few milliseconds to finish a SIGKILLed process that was warming up.
+    deadline = time.monotonic() + 5
+    while any(pid_alive(pid) for pid in spares) and time.monotonic() < deadline:
+        time.sleep(0.01)
     job = submit(client, square_geometry("after_spares", "pid"), Prefer="wait=20").json()
     assert wait_finished(client, job["id"])["status"] == "succeeded"
     assert wait_pid_file(pid_dir, "after_spares") not in spares

@@ -42,10 +42,14 @@ def test_warm_up_stops_between_rows_once_a_job_arrives():
         looks.append(time.perf_counter())
         return len(looks) > 2
 
-    started = time.perf_counter()
     assert warm_up_idle(job_arrived) is False
     assert len(looks) == 3
-    assert warm_up_idle(lambda: False) is True
-    whole = time.perf_counter() - started
-    # Cut short after the third look, far sooner than a whole warm-up takes.
-    assert looks[-1] - started < whole / 2
+    # Cut short after the third look: a whole warm-up looks many more times (once a row).
+    whole = []
+
+    def no_job_yet() -> bool:
+        whole.append(time.perf_counter())
+        return False
+
+    assert warm_up_idle(no_job_yet) is True
+    assert len(whole) > 10
