@@ -166,3 +166,59 @@ def test_channel_layers_along_the_bottom_only(meshes, geometries):
     # distances to the wall's nodes, not its faces: a little over the thickness at the top
     assert np.all(d_bottom <= geometry.layers.thickness * 1.1)
     assert mc.cell_quality(mesh)["max_angle"].max() <= 140
+
+
+def _quad_angles(quad):
+    """Interior angles (degrees) of a quad given as four corners in order, and whether it is
+    strictly convex: a plain reference for the wedge builder's C test."""
+    angles, turns = [], []
+    for k in range(4):
+        before, here, after = quad[k - 1], quad[k], quad[(k + 1) % 4]
+        a, b = before - here, after - here
+        angles.append(np.degrees(np.arccos(np.dot(a, b) / np.linalg.norm(a) / np.linalg.norm(b))))
+        (ux, uy), (wx, wy) = here - before, after - here
+        turns.append(ux * wy - uy * wx)
+    return np.array(angles), all(t > 0 for t in turns) or all(t < 0 for t in turns)
+
+
+def test_wedge_quad_shape_test_matches_a_plain_reference():
+    from mesher_core.wedges._quads_cy import face_widths, well_shaped_pairs
+
+    rng = np.random.default_rng(7)
+    for closed in (True, False):
+        n = 200
+        pos = np.cumsum(rng.uniform(0.5, 1.5, size=(n, 2)) * [1, 0.1], axis=0)
+        new_pos = pos + rng.normal(scale=[0.6, 1.0], size=(n, 2)) + [0, 1.0]
+        go = rng.random(n) < 0.9
+        shaped = well_shaped_pairs(pos, new_pos, go, closed, 130.0)
+        assert len(shaped) == (n if closed else n - 1)
+        for k in range(len(shaped)):
+            r = (k + 1) % n
+            angles, convex = _quad_angles(np.array([pos[k], pos[r], new_pos[r], new_pos[k]]))
+            expected = bool(go[k] and go[r] and convex and angles.max() <= 130.0)
+            assert shaped[k] == expected, (k, angles, convex)
+        assert 0 < shaped.sum() < len(shaped)      # the random quads hit both outcomes
+
+        ends = np.vstack([pos, pos[:1]]) if closed else pos
+        faces = np.linalg.norm(np.diff(ends, axis=0), axis=1)
+        if closed:
+            expected = np.minimum(faces, np.roll(faces, 1))
+        else:
+            expected = np.empty(n)
+            expected[0], expected[-1] = faces[0], faces[-1]
+            expected[1:-1] = np.minimum(faces[1:], faces[:-1])
+        np.testing.assert_allclose(face_widths(pos, closed), expected, rtol=1e-15)
+
+
+def test_wedge_quad_shape_test_refuses_folded_and_flat_quads():
+    from mesher_core.wedges._quads_cy import well_shaped_pairs
+
+    pos = np.array([[0.0, 0.0], [1.0, 0.0]])
+    go = np.ones(2, dtype=bool)
+    def shaped(top):
+        return bool(well_shaped_pairs(pos, np.array(top, dtype=float), go, False, 130.0)[0])
+    assert shaped([[0.0, 0.1], [1.0, 0.1]])                  # a thin rectangle
+    assert not shaped([[1.0, 0.1], [0.0, 0.1]])              # crossed (bow tie)
+    assert not shaped([[0.0, 0.1], [0.5, 0.0]])              # a corner of 180 degrees
+    assert not shaped([[-0.5, 0.1], [1.0, 0.1]])             # the base's left corner is 169
+    assert not shaped([[0.0, 0.0], [1.0, 0.1]])              # degenerate: a corner repeated

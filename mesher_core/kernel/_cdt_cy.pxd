@@ -33,6 +33,11 @@ cdef enum SegmentResult:
     SEGMENT_STUCK = -6          # flip recovery did not converge (a kernel bug)
 
 
+cimport cython
+
+# Final: no subclass overrides a method, so Cython calls them directly and the C compiler can
+# inline the small ones (orientation, ghost and conflict tests) into the walks and cavities.
+@cython.final
 cdef class Triangulation:
     cdef double* xy
     cdef int nv

@@ -7,6 +7,7 @@ All state lives in one :class:`Triangulation` (C arrays grown by doubling); the 
 turn into :class:`mesher_core.TriangulationError`.
 """
 
+cimport cython
 from libc.stdlib cimport malloc, realloc, free
 from libc.string cimport memset
 from libc.math cimport sqrt, isfinite
@@ -49,6 +50,7 @@ cdef const cnp.int64_t[::1] _slot_ids(Triangulation tri, triangle_ids):
     return ids
 
 
+@cython.final
 cdef class Triangulation:
     """A constrained Delaunay triangulation of points in the plane.
 

@@ -20,6 +20,7 @@ from .._geometry import BoundaryGraph, Geometry
 from ..kernel._cdt_cy import Triangulation
 from ..background._spacing_cy import GRADIENT_LIMIT
 from ._law import LayerLaw, longest_wall_face
+from ._quads_cy import face_widths, well_shaped_pairs
 from ._strings import String, build_strings
 
 __all__ = ["WedgeLayers", "build_wedges", "RAY_SHARE_STRETCHED", "RAY_SHARE_OTHER"]
@@ -90,19 +91,6 @@ def _normals(points: np.ndarray, closed: bool) -> np.ndarray:
     return n / norm[:, None]
 
 
-def _widths(points: np.ndarray, closed: bool) -> np.ndarray:
-    """The shorter of each node's two faces: the width of the cells it starts."""
-    if closed:
-        d = np.linalg.norm(np.roll(points, -1, axis=0) - points, axis=1)
-        return np.minimum(d, np.roll(d, 1))
-    d = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    w = np.empty(len(points))
-    w[0] = d[0]
-    w[-1] = d[-1]
-    w[1:-1] = np.minimum(d[1:], d[:-1])
-    return w
-
-
 def _mean_faces(points: np.ndarray, closed: bool) -> np.ndarray:
     """The boundary spacing at each string node: the mean length of its faces."""
     if closed:
@@ -129,24 +117,6 @@ def _limit_slope(thickness: np.ndarray, points: np.ndarray, closed: bool) -> np.
             j, k = i % n, (i + 1) % n
             t[j] = min(t[j], t[k] + step[j])
     return t
-
-
-def _quads_well_shaped(corners: list[np.ndarray], max_angle: float = WEDGE_MAX_ANGLE
-                       ) -> np.ndarray:
-    """Whether each quad (four ``(n, 2)`` arrays of corners in order round it) is strictly
-    convex with every interior angle at most ``max_angle`` degrees."""
-    x = np.stack([c[:, 0] for c in corners])  # (4, n)
-    y = np.stack([c[:, 1] for c in corners])
-    ex, ey = np.roll(x, -1, axis=0) - x, np.roll(y, -1, axis=0) - y  # edge k: corner k to k + 1
-    px, py = np.roll(ex, 1, axis=0), np.roll(ey, 1, axis=0)            # the edge before it
-    cross = px * ey - py * ex
-    convex = np.all(cross > 0, axis=0) | np.all(cross < 0, axis=0)
-    # Interior angle = 180 - the turn between an edge and the next: at most max_angle when
-    # the turn's cosine is at most cos(180 - max_angle).
-    limit = np.cos(np.radians(180.0 - max_angle))
-    lengths = np.sqrt((px * px + py * py) * (ex * ex + ey * ey))
-    return convex & np.all(px * ex + py * ey <= limit * lengths, axis=0) & np.all(lengths > 0,
-                                                                                    axis=0)
 
 
 def _in_a_pair(pairs: np.ndarray, left: np.ndarray, right: np.ndarray, n: int) -> np.ndarray:
@@ -264,7 +234,7 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
             # The wall's own normals, kept for every row: recomputing them from a front where
             # some nodes stopped would fan the layer out around those nodes.
             normals = f["normals"]
-            widths = _widths(pos, s.closed)
+            widths = face_widths(pos, s.closed)
             v = law.height(f["d"], f["scale"], f["face"])
             limit = f["scale"] * layers.thickness
             # A node only grows while both neighbours grew in the last row (string ends count
@@ -279,7 +249,7 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
                   & (f["scale"] > 0))
             new_pos = pos + v[:, None] * normals
             if spacing is not None and go.any():
-                top_width = _widths(new_pos, s.closed)
+                top_width = face_widths(new_pos, s.closed)
                 going = np.flatnonzero(go)
                 # h changes at most about GRADIENT_LIMIT per unit length: look it up again only
                 # where the test could come out otherwise with the h last looked up
@@ -297,13 +267,8 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
             # A node goes only with a neighbour that goes too and whose quad with it would be
             # well shaped: a lone node would make no quad, only a spike whose sides are
             # slivers against the wedges beside it.
-            pair = go[left] & go[right]
-            both_go = np.flatnonzero(pair)
-            shaped = np.zeros(len(left), dtype=bool)
-            l_go, r_go = left[both_go], right[both_go]
-            shaped[both_go] = _quads_well_shaped([pos[l_go], pos[r_go], new_pos[r_go],
-                                                  new_pos[l_go]])
-            go &= _in_a_pair(pair & shaped, left, right, n)
+            shaped = well_shaped_pairs(pos, new_pos, go, s.closed, WEDGE_MAX_ANGLE)
+            go &= _in_a_pair(shaped, left, right, n)
             new_ids = np.full(len(pos), -1)
             moving = np.flatnonzero(go)
             new_ids[moving] = np.maximum(tri.insert_each(new_pos[moving]), -1)

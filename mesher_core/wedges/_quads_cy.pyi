@@ -1,0 +1,6 @@
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+def face_widths(points: ArrayLike, closed: bool) -> NDArray[np.float64]: ...
+def well_shaped_pairs(pos: ArrayLike, new_pos: ArrayLike, go: ArrayLike, closed: bool,
+                      max_angle: float) -> NDArray[np.bool_]: ...
