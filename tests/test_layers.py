@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -145,12 +146,65 @@ def test_three_element_max_angle(meshes):
     assert mc.cell_quality(meshes["three-element-ns"])["max_angle"].max() <= 140
 
 
+def _layers_at_longest_faces(mesh, geometry, share=0.9):
+    """Layers counted over the middle of every wall face at least ``share`` of the longest:
+    the distinct layer indices of the layer cells in the face's column on its fluid side."""
+    layer = mesh.cell_data["layer"]
+    centroid = mesh.points[mesh.triangles].mean(axis=1)
+    longest = mesh.info["layers"]["longest_wall_face"]
+    reach = 1.5 * geometry.layers.thickness
+    counts = []
+    for curve in geometry.curves:
+        if curve.kind != "wall":
+            continue
+        a = curve.points
+        b = np.roll(a, -1, axis=0) if curve.closed else a[1:]
+        a = a[:len(b)]
+        length = np.linalg.norm(b - a, axis=1)
+        for i in np.flatnonzero(length >= share * longest):
+            along = (b[i] - a[i]) / length[i]
+            rel = centroid - a[i]
+            s = rel @ along / length[i]
+            d = rel @ np.array([-along[1], along[0]])
+            column = (layer >= 0) & (s > 0.3) & (s < 0.7) & (np.abs(d) < reach)
+            if not column.any():
+                continue
+            side = np.sign(d[column][np.argmin(np.abs(d[column]))])  # the face's own cells
+            counts.append(len(np.unique(layer[column & (np.sign(d) == side)])))
+    return np.array(counts)
+
+
+def _every_other_wall_node(document):
+    coarse = json.loads(json.dumps(document))
+    for curve in coarse["curves"]:
+        if curve["kind"] == "wall":
+            curve["points"] = curve["points"][::2]
+    return coarse
+
+
+def test_three_element_at_the_papers_resolution_has_8_layers_where_faces_are_longest(shared_dir):
+    # The paper's 8 layers (delta = 0.1, Sigma = 10) need H ~ 0.037 chord; the shared geometry
+    # has twice the paper's wall nodes (H = 0.0179). With every other wall node, H = 0.0358 and
+    # the same law and builder give the paper's count.
+    document = json.loads((shared_dir / "geometries" / "three-element-ns.json").read_text())
+    geometry = mc.load_geometry(_every_other_wall_node(document))
+    mesh = mc.generate(geometry)
+    assert_conforming(mesh, geometry)
+    assert mesh.info["layers"]["longest_wall_face"] == pytest.approx(0.0358, abs=0.0005)
+    assert mesh.info["layers"]["K"] == 8
+    counts = _layers_at_longest_faces(mesh, geometry)
+    assert len(counts) >= 10 and np.all(np.abs(counts - 8) <= 1), counts
+    assert mc.cell_quality(mesh)["max_angle"].max() <= 140
+
+
 @pytest.mark.xfail(strict=True, reason="issue 4 open: the page's law with this geometry's "
-                   "longest wall face (H = 0.0179) gives K = 15, not the paper's 8 (which needs "
-                   "H ~ 0.037); taking H from the isotropic spacing at the layer's edge (0.028) "
+                   "longest wall face (H = 0.0179) gives K = 15 and 15-16 layers there, not the "
+                   "paper's 8 (which needs H ~ 0.037, as at the paper's resolution: see the test "
+                   "above); taking H from the isotropic spacing at the layer's edge (0.028) "
                    "would give 10 here and halve K on naca0012-wake-ns")
-def test_three_element_layer_count(meshes):
-    assert abs(meshes["three-element-ns"].info["layers"]["K"] - 8) <= 1
+def test_three_element_layer_count(meshes, geometries):
+    counts = _layers_at_longest_faces(meshes["three-element-ns"], geometries["three-element-ns"])
+    assert len(counts) >= 5 and np.all(np.abs(counts - 8) <= 1), counts
 
 
 def test_channel_layers_along_the_bottom_only(meshes, geometries):
