@@ -16,10 +16,12 @@ from .background import build_background
 from .frontal import CLOSE_ANGLE, MAX_CLOSING_ROWS, FrontalRows, relieve_obtuse_cells
 from .wedges import build_wedges
 
-__all__ = ["frod_mesh", "MAX_ROWS"]
+__all__ = ["frod_mesh", "MAX_ROWS", "MAX_RESTARTS"]
 
 #: A guard, never reached on sane input: fronts advance one spacing per row.
 MAX_ROWS = 100_000
+#: Restarts of stalled fronts (``FrontalRows.settle``): each restarts every stalled front.
+MAX_RESTARTS = 8
 
 
 def smooth_isotropic_nodes(tri, first_free: int, sweeps: int) -> int:
@@ -155,8 +157,16 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
             if row(True, rescan=k == 0) == 0:
                 return
 
-    while rows.rows < MAX_ROWS and row(False) > 0:
-        pass
+    def advance() -> None:
+        while rows.rows < MAX_ROWS and row(False) > 0:
+            pass
+
+    advance()
+    # Fronts that stalled in front of a region they never reached start again from its edge.
+    for _ in range(MAX_RESTARTS):
+        if rows.settle() == 0 or row(False) == 0:
+            break
+        advance()
     lap("frontal rows")
     close()
     lap("closing rows")

@@ -188,3 +188,29 @@ def test_sweep_geometries_keep_their_angles(name):
     cells = mc.cell_quality(mesh)
     assert cells["max_angle"].max() <= max_angle
     assert cells["min_angle"].min() >= min_angle
+
+
+@pytest.mark.parametrize("faces, thickness", [(12, 0.3), (24, 0.15), (24, 0.3), (36, 0.05)])
+def test_fronts_fill_the_domain_beyond_a_coarse_body_with_layers(faces, thickness):
+    """A cylinder of a few dozen faces with layers: the fronts from the layer's edge stalled
+    after a few rows behind cells a little too large for another node, and the rest of the
+    domain kept the initial triangulation's needles (isotropic min angle 0.5-1 degrees, a
+    seventh of the isotropic mesh's triangles). Stalled fronts are restarted now."""
+    body = circle(0, 0, 0.5, faces)[::-1]          # clockwise: the fluid is outside
+    document = {"format": "frod.geometry/1", "curves": [far(circle(0, 0, 20, 60)),
+                                                        wall("body", body)],
+                "layers": {"thickness": thickness, "max_aspect_ratio": 10}}
+    geometry = mc.load_geometry(document)
+    mesh = mc.generate(geometry)
+    assert_conforming(mesh, geometry)
+    isotropic = mc.generate(mc.load_geometry({**document, "layers": None}))
+    assert mesh.n_triangles > 0.5 * isotropic.n_triangles
+    cells = mc.cell_quality(mesh)
+    outside = mesh.cell_data["layer"] < 0
+    assert cells["min_angle"][outside].min() >= 10.0
+    assert cells["max_angle"].max() <= 130.0
+    # no needle reaches out to the far field: every isotropic cell is a few spacings at most
+    p = mesh.points[mesh.triangles[outside]]
+    longest = np.linalg.norm(p - np.roll(p, 1, axis=1), axis=2).max(axis=1)
+    radius = np.linalg.norm(p.mean(axis=1), axis=1)
+    assert np.all(longest <= 0.25 + 0.5 * radius)

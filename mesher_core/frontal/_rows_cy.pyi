@@ -8,6 +8,7 @@ from mesher_core.kernel._cdt_cy import Triangulation
 GOOD_RATIO: float
 GOOD_SIZE: float
 SPLIT_FACTOR: float
+UNMESHED_FACTOR: float
 CLIP_MARGIN: float
 MAX_SEARCH: int
 BOUNDARY_CLEARANCE: float
@@ -27,4 +28,5 @@ class FrontalRows:
     def __init__(self, tri: Triangulation, spacing: SpacingField, tolerance: float,
                  frontal_curves: Sequence[bool]) -> None: ...
     def row(self, closing: bool = ..., rescan: bool = ...) -> int: ...
+    def settle(self) -> int: ...
     def obtuse_triangles(self) -> NDArray[np.int64]: ...

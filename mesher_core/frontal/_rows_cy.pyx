@@ -28,6 +28,10 @@ GOOD_RATIO = 0.65
 GOOD_SIZE = 1.5
 #: A frontal edge (not a boundary face) longer than this many spacings is split at its midpoint.
 SPLIT_FACTOR = 2.0
+#: A fluid triangle with an edge longer than this many spacings (none of them a boundary or
+#: wedge face) is one the fronts never reached: where fronts met, the cells left are smaller.
+#: Fronts stalled in front of such triangles are restarted (``FrontalRows.settle``).
+UNMESHED_FACTOR = 4.0
 #: New triangles are clipped to edge ratios within GOOD_RATIO * CLIP_MARGIN, safely good.
 CLIP_MARGIN = 1.05
 #: Spacing searches among old nodes give up (and discard the node) past this many triangles.
@@ -56,12 +60,14 @@ MAX_CLOSING_ROWS = 12
 CONSTANTS = {"CLOSE_ANGLE": CLOSE_ANGLE, "CLOSE_MIN_RADIUS": CLOSE_MIN_RADIUS,
              "MAX_CLOSING_ROWS": MAX_CLOSING_ROWS,
              "GOOD_RATIO": GOOD_RATIO, "GOOD_SIZE": GOOD_SIZE, "SPLIT_FACTOR": SPLIT_FACTOR,
+             "UNMESHED_FACTOR": UNMESHED_FACTOR,
              "CLIP_MARGIN": CLIP_MARGIN, "MAX_SEARCH": MAX_SEARCH,
              "BOUNDARY_CLEARANCE": BOUNDARY_CLEARANCE, "BOUNDARY_FLAT_ANGLE": BOUNDARY_FLAT_ANGLE}
 
 cdef double C_GOOD_RATIO2 = GOOD_RATIO * GOOD_RATIO
 cdef double C_GOOD_SIZE = GOOD_SIZE
 cdef double C_SPLIT = SPLIT_FACTOR
+cdef double C_UNMESHED = UNMESHED_FACTOR
 cdef double C_CLIP = GOOD_RATIO * CLIP_MARGIN
 cdef double TWO_OVER_SQRT3 = 1.1547005383792515
 cdef int C_MAX_SEARCH = MAX_SEARCH
@@ -89,6 +95,11 @@ cdef inline double seg_dist2(double px, double py, double ax, double ay,
     qx = ax + t * dx - px
     qy = ay + t * dy - py
     return qx * qx + qy * qy
+
+
+cdef inline double _dist2(const double* xy, int a, int b) noexcept nogil:
+    cdef double dx = xy[2 * a] - xy[2 * b], dy = xy[2 * a + 1] - xy[2 * b + 1]
+    return dx * dx + dy * dy
 
 
 cdef inline int corner_of(const int* tv, int t, int v) noexcept nogil:
@@ -170,6 +181,7 @@ cdef class FrontalRows:
     cdef int retry_cap
     cdef public long rows, nodes, discarded, merged, splits, failed, closing_rows
     cdef bint closing
+    cdef bint restarting        # the next row is a restart row (settle)
     cdef double cos_gamma
 
     def __cinit__(self, Triangulation tri, SpacingField spacing, double tolerance, frontal_curves):
@@ -351,6 +363,9 @@ cdef class FrontalRows:
         if self.closing:
             # Cells above gamma are never well shaped: no spacing lookup is needed to tell.
             self.close_obtuse(t)
+            return
+        if self.restarting:
+            self.restart_from(t)
             return
         tg = self.good(t)
         for i in range(3):
@@ -799,6 +814,59 @@ cdef class FrontalRows:
         self.n_retry = 0
         return 0
 
+    cdef bint unmeshed(self, int t) noexcept nogil:
+        """A fluid triangle the fronts never reached: unprotected, away from boundary and
+        wedge faces, with no corner above the closing angle and an edge longer than
+        UNMESHED_FACTOR local spacings (where fronts met, the cells left are smaller)."""
+        cdef int a = self.tri.tv[3 * t], b = self.tri.tv[3 * t + 1], c = self.tri.tv[3 * t + 2]
+        cdef double mx, h
+        if (not self.fluid(t) or (self.tri.tf[t] & T_PROTECTED) or self.hard_edge(t, 0)
+                or self.hard_edge(t, 1) or self.hard_edge(t, 2)):
+            return False
+        mx = max(_dist2(self.tri.xy, b, c), max(_dist2(self.tri.xy, c, a),
+                                                  _dist2(self.tri.xy, a, b)))
+        h = (self.node_h(a) + self.node_h(b) + self.node_h(c)) / 3.0
+        # An obtuse cell that large is a flat one squeezed against a coarse face, for the
+        # closing rows and relief; what the fronts never reached are the initial needles.
+        return mx > C_UNMESHED * C_UNMESHED * h * h and self.obtuse_corner(t) < 0
+
+    cdef void restart_from(self, int t) noexcept nogil:
+        """The frontal edges of an unmeshed triangle in a restart row: its edges towards
+        triangles the fronts did reach, whether those are good or not."""
+        cdef int i, n
+        for i in range(3):
+            n = self.tri.tn[3 * t + i] // 3
+            if (self.tri.tc[3 * t + i] == 0 and self.fluid(n)
+                    and not (self.tri.tf[n] & T_PROTECTED) and not self.unmeshed(n)):
+                self.front_edge(t, i)
+
+    def settle(self):
+        """Prepare a restart row for stalled fronts; returns how many unmeshed triangles
+        (``unmeshed``) border the mesh, 0 when the fronts did not stall.
+
+        A front stalls where a triangle of the last row is a little too large or a little
+        short of the good edge ratio, and has no room for another node at ``a h`` from its
+        corners: the candidates of its frontal edges are refused row after row, and its edge
+        towards the region beyond is never frontal, since only a good triangle's edges are.
+        (Coarse bodies with layers: the initial needles stayed everywhere past a few rows.) In
+        the restart row, every edge between an unmeshed triangle and the mesh is frontal.
+        """
+        cdef int t, found = 0
+        with nogil:
+            self.n_cand = 0
+            self.n_retry = 0
+            for t in range(self.tri.nt):
+                if not self.unmeshed(t):
+                    continue
+                if self.push_candidate(t) != 0:
+                    found = -1
+                    break
+                found += 1
+        if found < 0:
+            raise MemoryError("frontal rows ran out of memory")
+        self.restarting = found > 0
+        return found
+
     def obtuse_triangles(self):
         """Slots of the fluid, unprotected triangles whose largest angle exceeds the closing
         angle: what the closing rows could not refine."""
@@ -827,6 +895,8 @@ cdef class FrontalRows:
                 self._seed_all()
             self.closing_rows += 1
         self.closing = closing
+        if closing:
+            self.restarting = False
         with nogil:
             self.stamp += 1
             if self.reserve_stamps() != 0 or (self.hcap == 0 and self.grid_resize(1024) != 0):
@@ -840,6 +910,7 @@ cdef class FrontalRows:
                 self.n_new = 0
                 for k in range(self.n_cand):
                     self.consider(self.cand[k])
+                self.restarting = False
                 if self.n_new + 16 > self.ins_cap:
                     p = realloc(self.inserted, (self.n_new + 16) * sizeof(int))
                     if p == NULL:
