@@ -175,6 +175,15 @@ SWEEP_CASES = {
     "varying-spacing-abrupt": (160.0, 5.0),
     # sharp trailing edge whose wake starts with faces 8x its own: a 2-degree needle
     "naca2412-a0-closed-wake": (140.0, 10.0),
+    # with layers (the min angle is the layer cells'): two rounded squares 0.002 apart,
+    # layers 0.05 thick: wedge quads in the gap whose diagonals the triangulation joined
+    # across to the other layer left flat cells (176.3 degrees, 24 cells over 150)
+    "two-squares-gap-ns": (130.0, 0.0),
+    # two cylinders 0.002 apart (with disconnect): the same, 168.0
+    "two-circles-gap-ns": (130.0, 0.0),
+    # a 24-face cylinder with layers 0.15 thick: fronts stalled after one row (468 triangles,
+    # the initial needles out to the far field, isotropic min angle 0.66)
+    "coarse-cylinder-ns": (130.0, 1.0),
 }
 
 

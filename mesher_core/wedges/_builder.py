@@ -282,6 +282,18 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
             if len(quads):
                 found = tri.quad_triangles(quads)
                 whole = np.all(found >= 0, axis=1)
+                # A quad whose diagonal is missing (bodies so close that its circumcircle
+                # reaches the other layer, whose nodes the triangulation joined across the gap
+                # instead) leaves both its nodes with one open side: the cells there, from the
+                # node to the layer across, came out flat (176 degrees). Those nodes stop, and
+                # their other quads with them.
+                pairs_built = np.flatnonzero(both)
+                broken = pairs_built[~whole]
+                if len(broken):
+                    open_side = np.zeros(n, dtype=bool)
+                    open_side[left[broken]] = True
+                    open_side[right[broken]] = True
+                    whole &= ~open_side[left[pairs_built]] & ~open_side[right[pairs_built]]
                 slots = found[whole].reshape(-1)
                 tri.protect(slots)
                 wedge_slots.append(slots)
@@ -294,8 +306,8 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
                 top_base[0] += len(slots) // 2
             else:
                 whole = np.zeros(0, dtype=bool)
-            # A node in no whole quad (its neighbours were refused, or another string's nodes
-            # broke the quad's diagonal) would stand alone beside the wedges: take it out.
+            # A node in no whole quad (its neighbours were refused, or it had an open side)
+            # would stand alone beside the wedges: take it out.
             in_quad = np.zeros(len(left), dtype=bool)   # per neighbour pair
             in_quad[both] = whole
             for i in np.flatnonzero(advanced & ~_in_a_pair(in_quad, left, right, n)):
