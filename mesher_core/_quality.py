@@ -323,7 +323,23 @@ def _layers(mesh: Mesh, cells: dict[str, np.ndarray], heights: np.ndarray) -> di
         "cells": int(np.count_nonzero(in_layer)),
         "max_angle": _extreme(cells["max_angle"][in_layer], np.max),
         "per_layer": per_layer,
+        "curves_without_layer": _curves_without_layer(mesh, in_layer),
     }
+
+
+def _curves_without_layer(mesh: Mesh, in_layer: np.ndarray) -> list[str]:
+    """Wall and wake curves none of whose faces carries a layer cell: bodies too coarse for
+    layers (strings split at every convex corner of a square of four faces, and a run of one
+    or two faces between corners grows no quad), which would otherwise pass for a layered
+    mesh."""
+    touched = np.zeros(mesh.n_points, dtype=bool)
+    touched[mesh.triangles[in_layer].reshape(-1)] = True
+    bare = []
+    for name, kind in mesh.curve_kinds.items():
+        edges = mesh.boundary_edges[name]
+        if kind in ("wall", "wake") and len(edges) and not np.any(touched[edges].all(axis=1)):
+            bare.append(name)
+    return sorted(bare)
 
 
 def quality(mesh: Mesh, tolerance: float = 0.6) -> dict:
@@ -373,7 +389,9 @@ def quality(mesh: Mesh, tolerance: float = 0.6) -> dict:
             present, in increasing order, ``cells``, ``aspect_ratio_median/_min/_max``,
             ``height_median`` (height = twice the area over the longest edge),
             ``growth_ratio`` (this layer's median height over the previous present
-            layer's; ``None`` for the first) and ``max_angle``.
+            layer's; ``None`` for the first) and ``max_angle``; ``curves_without_layer``
+            names the wall and wake curves with no layer cell on any face (too coarse for
+            layers: the method reverts to isotropy at every convex corner).
     """
     _check_mesh(mesh)
     bounds = frod_bounds(tolerance)  # validates the tolerance before any work

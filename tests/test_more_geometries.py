@@ -223,3 +223,20 @@ def test_fronts_fill_the_domain_beyond_a_coarse_body_with_layers(faces, thicknes
     longest = np.linalg.norm(p - np.roll(p, 1, axis=1), axis=2).max(axis=1)
     radius = np.linalg.norm(p.mean(axis=1), axis=1)
     assert np.all(longest <= 0.25 + 0.5 * radius)
+
+
+def test_a_body_too_coarse_for_layers_is_named_in_the_report():
+    """A square of four faces with layers: every node is a convex corner, where the method
+    reverts to isotropy, so no layer grows; the report says so instead of passing the mesh off
+    as a layered one. A finer square beside it keeps its layer."""
+    document = {"format": "frod.geometry/1",
+                "curves": [far(circle(0, 0, 20, 40)),
+                           wall("coarse", square(-2, 0, 0.5, 1)[::-1]),
+                           wall("fine", square(2, 0, 0.5, 8)[::-1])],
+                "layers": {"thickness": 0.05, "max_aspect_ratio": 10}}
+    geometry = mc.load_geometry(document)
+    mesh = mc.generate(geometry)
+    assert_conforming(mesh, geometry)
+    layers = mc.quality(mesh)["layers"]
+    assert layers["curves_without_layer"] == ["coarse"]
+    assert layers["cells"] > 0

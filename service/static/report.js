@@ -96,6 +96,11 @@ function layerSection(layers) {
     h("h3", {}, "Stretched layers"),
     h("p", { class: "note" }, `${formatNumber(layers.cells)} cells in ${perLayer.length} layers; `,
       `largest angle in the layers ${formatNumber(layers.max_angle)}°.`));
+  const bare = layers.curves_without_layer || [];
+  if (bare.length) {
+    section.append(h("p", { class: "note warning", id: "curves-without-layer" },
+      `No layer on ${bare.join(", ")}: too coarse for layers (the method reverts to isotropy at every convex corner).`));
+  }
   if (!perLayer.length) return section;
   const aspectChart = h("canvas", { class: "chart", id: "layers-aspect", role: "img",
     "aria-label": "Median aspect ratio per layer" });
