@@ -20,7 +20,7 @@ __all__ = ["frod_mesh", "MAX_ROWS", "MAX_RESTARTS"]
 
 #: A guard, never reached on sane input: fronts advance one spacing per row.
 MAX_ROWS = 100_000
-#: Restarts of stalled fronts (``FrontalRows.settle``): each restarts every stalled front.
+#: Restart rows for stalled fronts (``FrontalRows.prepare_restart``), each for all of them.
 MAX_RESTARTS = 8
 
 
@@ -164,7 +164,7 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
     advance()
     # Fronts that stalled in front of a region they never reached start again from its edge.
     for _ in range(MAX_RESTARTS):
-        if rows.settle() == 0 or row(False) == 0:
+        if rows.prepare_restart() == 0 or row(False) == 0:
             break
         advance()
     lap("frontal rows")

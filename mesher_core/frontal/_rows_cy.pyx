@@ -30,7 +30,7 @@ GOOD_SIZE = 1.5
 SPLIT_FACTOR = 2.0
 #: A fluid triangle with an edge longer than this many spacings (none of them a boundary or
 #: wedge face) is one the fronts never reached: where fronts met, the cells left are smaller.
-#: Fronts stalled in front of such triangles are restarted (``FrontalRows.settle``).
+#: Fronts stalled in front of such triangles restart (``FrontalRows.prepare_restart``).
 UNMESHED_FACTOR = 4.0
 #: New triangles are clipped to edge ratios within GOOD_RATIO * CLIP_MARGIN, safely good.
 CLIP_MARGIN = 1.05
@@ -181,7 +181,7 @@ cdef class FrontalRows:
     cdef int retry_cap
     cdef public long rows, nodes, discarded, merged, splits, failed, closing_rows
     cdef bint closing
-    cdef bint restarting        # the next row is a restart row (settle)
+    cdef bint restarting        # the next row is a restart row (prepare_restart)
     cdef double cos_gamma
 
     def __cinit__(self, Triangulation tri, SpacingField spacing, double tolerance, frontal_curves):
@@ -840,7 +840,7 @@ cdef class FrontalRows:
                     and not (self.tri.tf[n] & T_PROTECTED) and not self.unmeshed(n)):
                 self.front_edge(t, i)
 
-    def settle(self):
+    def prepare_restart(self):
         """Prepare a restart row for stalled fronts; returns how many unmeshed triangles
         (``unmeshed``) border the mesh, 0 when the fronts did not stall.
 
