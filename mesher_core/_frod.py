@@ -163,8 +163,10 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
 
     advance()
     # Fronts that stalled in front of a region they never reached start again from its edge.
-    for _ in range(MAX_RESTARTS):
-        if rows.prepare_restart() == 0 or row(False) == 0:
+    restarts = 0
+    while restarts < MAX_RESTARTS and rows.prepare_restart() > 0:
+        restarts += 1
+        if row(False) == 0:
             break
         advance()
     lap("frontal rows")
@@ -205,7 +207,8 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
         info={"engine": "frod", "tolerance": geometry.tolerance, "rows": rows.rows,
               "nodes_inserted": rows.nodes, "discarded": rows.discarded, "merged": rows.merged,
               "splits": rows.splits, "insert_failures": rows.failed,
-              "closing_rows": rows.closing_rows, "smoothing_moves": smoothed,
+              "closing_rows": rows.closing_rows, "restarts": restarts,
+              "smoothing_moves": smoothed,
               "relief_moves": relieved,
               "repair_nodes": background.repair_nodes,
               "unrepaired_liaisons": background.unrepaired,

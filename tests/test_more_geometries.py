@@ -212,6 +212,7 @@ def test_fronts_fill_the_domain_beyond_a_coarse_body_with_layers(faces, thicknes
     geometry = mc.load_geometry(document)
     mesh = mc.generate(geometry)
     assert_conforming(mesh, geometry)
+    assert mesh.info["restarts"] >= 1
     isotropic = mc.generate(mc.load_geometry({**document, "layers": None}))
     assert mesh.n_triangles > 0.5 * isotropic.n_triangles
     cells = mc.cell_quality(mesh)
@@ -240,3 +241,11 @@ def test_a_body_too_coarse_for_layers_is_named_in_the_report():
     layers = mc.quality(mesh)["layers"]
     assert layers["curves_without_layer"] == ["coarse"]
     assert layers["cells"] > 0
+
+
+def test_fronts_that_met_are_not_restarted(shared_dir):
+    """Where the fronts met everywhere, no triangle is left that they never reached: the
+    restart rows stay out of the meshes they would only disturb."""
+    for name in ("naca0012-euler", "three-element-ns", "naca0012-wake-ns"):
+        mesh = mc.generate(mc.load_geometry(shared_dir / "geometries" / f"{name}.json"))
+        assert mesh.info["restarts"] == 0, name
