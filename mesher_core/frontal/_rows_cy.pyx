@@ -301,22 +301,16 @@ cdef class FrontalRows:
     cdef bint good(self, int t) noexcept nogil:
         """Well shaped and not larger than the local spacing; protected wedges count as good."""
         cdef int a = self.tri.tv[3 * t], b = self.tri.tv[3 * t + 1], c = self.tri.tv[3 * t + 2]
-        cdef double ax, ay, bx, by, cx, cy, l0, l1, l2, mn, mx, h
+        cdef double l0, l1, l2, mn, mx, h
         cdef bint result
         if self.tri.tf[t] & T_PROTECTED:
             return True
         if (self.good_key[3 * t] == a and self.good_key[3 * t + 1] == b
                 and self.good_key[3 * t + 2] == c):
             return self.good_value[t]
-        ax = self.tri.xy[2 * a]
-        ay = self.tri.xy[2 * a + 1]
-        bx = self.tri.xy[2 * b]
-        by = self.tri.xy[2 * b + 1]
-        cx = self.tri.xy[2 * c]
-        cy = self.tri.xy[2 * c + 1]
-        l0 = (bx - cx) * (bx - cx) + (by - cy) * (by - cy)
-        l1 = (cx - ax) * (cx - ax) + (cy - ay) * (cy - ay)
-        l2 = (ax - bx) * (ax - bx) + (ay - by) * (ay - by)
+        l0 = _dist2(self.tri.xy, b, c)
+        l1 = _dist2(self.tri.xy, c, a)
+        l2 = _dist2(self.tri.xy, a, b)
         mn = min(l0, min(l1, l2))
         mx = max(l0, max(l1, l2))
         if mn < C_GOOD_RATIO2 * mx:
@@ -895,8 +889,6 @@ cdef class FrontalRows:
                 self._seed_all()
             self.closing_rows += 1
         self.closing = closing
-        if closing:
-            self.restarting = False
         with nogil:
             self.stamp += 1
             if self.reserve_stamps() != 0 or (self.hcap == 0 and self.grid_resize(1024) != 0):

@@ -290,9 +290,7 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
                 pairs_built = np.flatnonzero(both)
                 broken = pairs_built[~whole]
                 if len(broken):
-                    open_side = np.zeros(n, dtype=bool)
-                    open_side[left[broken]] = True
-                    open_side[right[broken]] = True
+                    open_side = _in_a_pair(broken, left, right, n)
                     whole &= ~open_side[left[pairs_built]] & ~open_side[right[pairs_built]]
                 slots = found[whole].reshape(-1)
                 tri.protect(slots)
