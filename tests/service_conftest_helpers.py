@@ -42,9 +42,16 @@ def shared_dir() -> Path:
     return Path(os.environ.get("FROD_SHARED", candidate))
 
 
+#: The service's packaged copies of the shared geometries (test_web_api keeps them identical).
+PACKAGED_GEOMETRIES = ROOT / "service" / "examples"
+
+
 def shared_geometries() -> dict[str, dict[str, Any]]:
-    """Every shared test geometry by file stem."""
+    """Every shared test geometry by file stem: from the shared folder, or, in a clone with no
+    shared folder beside it, from the service's packaged copies, as the service itself does."""
     folder = shared_dir() / "geometries"
+    if not folder.is_dir():
+        folder = PACKAGED_GEOMETRIES
     return {p.stem: json.loads(p.read_text()) for p in sorted(folder.glob("*.json"))}
 
 

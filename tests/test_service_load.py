@@ -15,7 +15,7 @@ import sys
 
 import pytest
 
-from service_conftest_helpers import ROOT, mesher_missing, shared_dir
+from service_conftest_helpers import ROOT, mesher_missing, shared_geometries
 
 pytestmark = pytest.mark.skipif(bool(mesher_missing()), reason=str(mesher_missing()))
 
@@ -40,8 +40,7 @@ def test_a_load_of_jobs_loses_none(backend, tmp_path):
         if shutil.which("redis-server") is None:
             pytest.skip("redis-server is not installed")
     bench = _load_bench()
-    body = json.dumps(json.loads(
-        (shared_dir() / "geometries" / "square-hole.json").read_text())).encode()
+    body = json.dumps(shared_geometries()["square-hole"]).encode()
     stack = bench.ServiceStack(tmp_path / backend, backend, keys=KEYS,
                                per_key_limit=PER_KEY_LIMIT, slots=2).start()
     try:
