@@ -24,17 +24,24 @@ serve: $(STAMP)
 test: $(STAMP) solver-tools browser
 	$(PY) -m pytest -q
 
+# Debian packages some tests use, installed where this can be done (root, with apt-get, as on
+# the CI machine). Elsewhere (a user's machine without root, or not Debian) the tests that need
+# them skip, and this says so instead of failing `make test`.
+APT_INSTALL = if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+		apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y $(1); \
+	else echo "note: $(1) not installed (needs root and apt-get): $(2) skip"; fi
+
 # OpenFOAM's checkMesh and potentialFoam for tests/test_solver_outputs.py, from Debian's
 # openfoam package (binaries in /usr/bin; the tests point WM_PROJECT_DIR at /usr/share/openfoam,
-# which is all of its etc/bashrc they need). Needs root, as on the CI machine.
+# which is all of its etc/bashrc they need).
+.PHONY: solver-tools
 solver-tools:
-	@command -v checkMesh >/dev/null 2>&1 || { apt-get update && \
-		DEBIAN_FRONTEND=noninteractive apt-get install -y openfoam; }
+	@command -v checkMesh >/dev/null 2>&1 || { $(call APT_INSTALL,openfoam,the OpenFOAM tests); }
 
 # Debian's Chromium for the browser tests of the web front end (tests/test_web_browser.py).
 .PHONY: browser
 browser:
-	command -v chromium >/dev/null || (apt-get update && apt-get install -y chromium)
+	@command -v chromium >/dev/null 2>&1 || { $(call APT_INSTALL,chromium,the browser tests); }
 
 bench: $(STAMP)
 	$(PY) bench/delaunay.py
