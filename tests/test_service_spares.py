@@ -53,3 +53,34 @@ def test_warm_up_stops_between_rows_once_a_job_arrives():
 
     assert warm_up_idle(no_job_yet) is True
     assert len(whole) > 10
+
+
+def test_the_fork_server_preload_leaves_a_job_nothing_to_import(tmp_path):
+    """A job forked from a process that imported ``service.queue._preload`` imports no module
+    while it meshes, packs and writes every download format: each import (NumPy's masked
+    arrays behind ``numpy.unique`` cost 16 ms) would be paid again by every job."""
+    import subprocess
+    import sys
+
+    script = """
+import io, json, sys
+import service.queue._preload
+import mesher_core
+from service.queue._results import pack_mesh
+from service.queue._runner import run_mesh_job
+document = {"format": "frod.geometry/1", "curves": [
+    {"name": "box", "kind": "farfield", "points": [[-3, -3], [3, -3], [3, 3], [-3, 3]]},
+    {"name": "body", "kind": "wall", "points": [[0, 0], [1, 0.1], [0, 0.2]]}]}
+before = set(sys.modules)
+mesh, _ = run_mesh_job(document, "frod", None, None)
+pack_mesh(mesh)
+for fmt in mesher_core.FORMATS:
+    mesher_core.write_mesh(mesh, io.BytesIO(), fmt)
+print(json.dumps({"triangles": mesh.n_triangles, "new": sorted(set(sys.modules) - before)}))
+"""
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout.strip().splitlines()[-1])
+    assert report["triangles"] > 20
+    assert report["new"] == []
