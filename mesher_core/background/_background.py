@@ -122,15 +122,23 @@ def _illicit(triangles: np.ndarray, membership: np.ndarray, pairs) -> np.ndarray
 
 
 def limit_gradient(points: np.ndarray, triangles: np.ndarray, h: np.ndarray,
-                   limit: float = GRADIENT_LIMIT) -> np.ndarray:
-    """Lower ``h`` until ``h[j] <= h[i] + limit * |x_i - x_j|`` along every background edge.
+                   limit: float = GRADIENT_LIMIT, keep: int = 0) -> np.ndarray:
+    """Lower ``h`` until ``h[j] <= h[i] + limit * |x_i - x_j|`` along every background edge,
+    then give the first ``keep`` vertices their own values back.
 
     Vertex values that grow faster than ``limit`` between neighbours (a repair node next to a
-    trailing edge, a coarse far-field node joined to a fine wall) would make the interpolated
-    spacing jump within a few cells. Relaxation over the edges converges in as many sweeps as
-    the longest chain of corrections.
+    trailing edge) would make the interpolated spacing jump within a few cells. Relaxation
+    over the edges converges in as many sweeps as the longest chain of corrections.
+
+    The kept vertices are the boundary nodes: their ``h`` is the user's own spacing (the mean
+    of their faces). Lowered, the end of a coarse face beside fine ones (a blunt base, the flat
+    back of a D-shaped body) took the fine spacing of its neighbours, so did the whole region
+    in front of the face, and the fronts ran along it at a fraction of its length, leaving a
+    fan of flat cells on the face (which is never split). The nodes the background adds are
+    still limited from the lowered field, as before.
     """
-    h = np.array(h, dtype=np.float64)
+    given = np.array(h, dtype=np.float64)
+    h = given.copy()
     if not np.isfinite(limit) or len(triangles) == 0:
         return h
     edges = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
@@ -141,6 +149,8 @@ def limit_gradient(points: np.ndarray, triangles: np.ndarray, h: np.ndarray,
         np.minimum.at(h, edges[:, 0], h[edges[:, 1]] + limit * length)
         if np.array_equal(before, h):
             break
+    if keep:
+        h[:keep] = given[:keep]
     return h
 
 
@@ -248,6 +258,7 @@ def build_background(geometry: Geometry, exponent: float = 1.0) -> Background:
                     break
             if not inserted:
                 refused.add(tuple(sorted(corners)))
-    h_array = limit_gradient(tri.points(), tri.triangles(), np.asarray(h, dtype=np.float64))
+    h_array = limit_gradient(tri.points(), tri.triangles(), np.asarray(h, dtype=np.float64),
+                             keep=n_boundary)
     return Background(tri, h_array, SpacingField(tri, h_array, exponent), repair, unrepaired,
                       gradient)
