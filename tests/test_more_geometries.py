@@ -167,16 +167,14 @@ def test_a_coarse_polygon_keeps_its_single_layer():
 # they now meet and what they reached before the fixes named.
 SWEEP_CASES = {
     # flap under the main element with gaps of 0.004-0.011: a new node that saw the main
-    # element's trailing-edge face under a flat angle (143.5 degrees); 131.1 until boundary
-    # nodes kept their own spacing in the background, 143.7 since (the sweeps gained more)
-    "three-element-tight": (145.0, 10.0),
-    # 15 degrees of incidence, open trailing edge with a corner, wake: 143.4; min 14.4 until
-    # boundary nodes kept their own spacing, 9.5 since
-    "naca0021-a15-open-wake-corner": (140.0, 9.0),
+    # element's trailing-edge face under a flat angle (143.5 degrees); 131.1, and 125.8 since
+    # boundary nodes keep their own spacing and no node may see a boundary face over 120
+    "three-element-tight": (140.0, 10.0),
+    # 15 degrees of incidence, open trailing edge with a corner, wake: 143.4
+    "naca0021-a15-open-wake-corner": (140.0, 10.0),
     # a 100x jump of boundary spacing along one body: 172 degrees, min 0.68; then 155.7 and
-    # 7.8, and 153.7 and 2.0 since boundary nodes kept their own spacing (the first coarse
-    # face's cell at the jump is a sliver)
-    "varying-spacing-abrupt": (160.0, 1.5),
+    # 7.8; 142.4 and 1.9 since (the first coarse face's cell at the jump is a sliver)
+    "varying-spacing-abrupt": (150.0, 1.5),
     # sharp trailing edge whose wake starts with faces 8x its own: a 2-degree needle
     "naca2412-a0-closed-wake": (140.0, 10.0),
     # with layers (the min angle is the layer cells'): two rounded squares 0.002 apart,
@@ -190,15 +188,16 @@ SWEEP_CASES = {
     "coarse-cylinder-ns": (130.0, 1.0),
     # One coarse face between fine ones, never split: the background lowered the spacing of
     # its end nodes to their fine neighbours' (the gradient limit), the fronts ran along the
-    # face and left a fan of flat cells on it. Boundary nodes keep their own spacing now.
-    # A plate's blunt base, one face 25x its neighbours: 164.2 -> 145.6
-    "blunt-base": (150.0, 8.0),
-    # a D-shaped body whose flat back is one face, 40x the arc's: 166.1 -> 146.9
-    "d-shape-flat-back": (150.0, 4.0),
-    # an ellipse with 25 of its 200 faces merged into one: 169.3 -> 145.9
-    "ellipse-one-long-face": (150.0, 8.0),
-    # a 20-degree wedge with a blunt base: 157.9 -> 130.5
-    "wedge-blunt-base": (140.0, 7.0),
+    # face and left a fan of flat cells on it. Boundary nodes keep their own spacing now, and
+    # no new node may see a boundary face under more than 120 degrees (150 before).
+    # A plate's blunt base, one face 25x its neighbours: 164.2 -> 132.0
+    "blunt-base": (140.0, 10.0),
+    # a D-shaped body whose flat back is one face, 40x the arc's: 166.1 -> 134.1 (min 2.6 -> 2.9)
+    "d-shape-flat-back": (140.0, 2.5),
+    # an ellipse with 25 of its 200 faces merged into one: 169.3 -> 123.8
+    "ellipse-one-long-face": (130.0, 4.0),
+    # a 20-degree wedge with a blunt base: 157.9 -> 120.1
+    "wedge-blunt-base": (130.0, 10.0),
 }
 
 

@@ -41,8 +41,15 @@ MAX_SEARCH = 4096
 #: make a sliver with that wall face.
 BOUNDARY_CLEARANCE = 0.5
 #: ... and no new node may see a boundary face under an angle above this (degrees): the cell it
-#: would make on the face (which is never split) would be that flat.
-BOUNDARY_FLAT_ANGLE = 150.0
+#: would make on the face (which is never split) would be that flat, and closing rows, which
+#: refine cells above CLOSE_ANGLE, cannot refine it (its circumcentre lies across the face).
+#: 150 until boundary nodes kept their own spacing in the background: with the fronts forced
+#: along coarse faces at a fraction of their length, a stricter angle refused too many nodes.
+BOUNDARY_FLAT_ANGLE = 120.0
+#: ... and the same for the face of a protected wedge towards the isotropic mesh: looser, as the
+#: outermost wedge rows are reopened before the last closing rows, which can then refine
+#: the cell (120 here made a cell between the flap's and the main element's layers 141 degrees).
+LAYER_FLAT_ANGLE = 150.0
 
 #: Closing rows put a node at the circumcentre of a cell above the closing angle only when
 #: the circumradius is at least this share of the spacing radius a h (cells squeezed between
@@ -62,7 +69,8 @@ CONSTANTS = {"CLOSE_ANGLE": CLOSE_ANGLE, "CLOSE_MIN_RADIUS": CLOSE_MIN_RADIUS,
              "GOOD_RATIO": GOOD_RATIO, "GOOD_SIZE": GOOD_SIZE, "SPLIT_FACTOR": SPLIT_FACTOR,
              "UNMESHED_FACTOR": UNMESHED_FACTOR,
              "CLIP_MARGIN": CLIP_MARGIN, "MAX_SEARCH": MAX_SEARCH,
-             "BOUNDARY_CLEARANCE": BOUNDARY_CLEARANCE, "BOUNDARY_FLAT_ANGLE": BOUNDARY_FLAT_ANGLE}
+             "BOUNDARY_CLEARANCE": BOUNDARY_CLEARANCE, "BOUNDARY_FLAT_ANGLE": BOUNDARY_FLAT_ANGLE,
+             "LAYER_FLAT_ANGLE": LAYER_FLAT_ANGLE}
 
 cdef double C_GOOD_RATIO2 = GOOD_RATIO * GOOD_RATIO
 cdef double C_GOOD_SIZE = GOOD_SIZE
@@ -74,6 +82,7 @@ cdef int C_MAX_SEARCH = MAX_SEARCH
 cdef double C_CLEARANCE2 = BOUNDARY_CLEARANCE * BOUNDARY_CLEARANCE
 cdef double C_CLOSE_MIN = CLOSE_MIN_RADIUS
 cdef double C_COS_FLAT = cos(BOUNDARY_FLAT_ANGLE * M_PI / 180.0)
+cdef double C_COS_LAYER_FLAT = cos(LAYER_FLAT_ANGLE * M_PI / 180.0)
 
 
 cdef inline int nxt(int i) noexcept nogil:
@@ -477,6 +486,10 @@ cdef class FrontalRows:
         cdef int n = self.tri.tn[3 * t + k] // 3
         return self.tri.tc[3 * t + k] != 0 or ((self.tri.tf[t] ^ self.tri.tf[n]) & T_PROTECTED)
 
+    cdef inline double flat_cos(self, int t, int k) noexcept nogil:
+        """Cosine of the flattest angle a new node may see the hard edge k of t under."""
+        return C_COS_FLAT if self.tri.tc[3 * t + k] != 0 else C_COS_LAYER_FLAT
+
     cdef bint near_boundary_face(self, double px, double py, double r, int t) noexcept nogil:
         cdef int k, a, b
         for k in range(3):
@@ -491,7 +504,7 @@ cdef class FrontalRows:
                 return True
             # A face far longer than the local h (a coarse face beside fine ones) cannot be
             # split: a node that would see it under a flat angle makes it a flat cell.
-            if wider_than(self.tri.xy, px, py, a, b, C_COS_FLAT):
+            if wider_than(self.tri.xy, px, py, a, b, self.flat_cos(t, k)):
                 return True
         return False
 
@@ -504,7 +517,8 @@ cdef class FrontalRows:
             j = corner_of(self.tri.tv, t, v)
             if self.hard_edge(t, j) and wider_than(
                     self.tri.xy, self.tri.xy[2 * v], self.tri.xy[2 * v + 1],
-                    self.tri.tv[3 * t + nxt(j)], self.tri.tv[3 * t + prv(j)], C_COS_FLAT):
+                    self.tri.tv[3 * t + nxt(j)], self.tri.tv[3 * t + prv(j)],
+                    self.flat_cos(t, j)):
                 return True
             t = self.tri.tn[3 * t + nxt(j)] // 3
             guard += 1
