@@ -18,9 +18,11 @@ def boundary_edges(geometry: Geometry) -> dict[str, np.ndarray]:
 
 __all__ = ["triangle_available", "triangle_mesh", "DEFAULT_TRIANGLE_OPTIONS"]
 
-#: Constrained quality mesh with a 30 degree minimum angle and no Steiner points on the
-#: boundary ("Y"): the format's rule that boundary nodes are the user's.
-DEFAULT_TRIANGLE_OPTIONS = "pq30Y"
+#: Constrained quality mesh with a 30 degree minimum angle and no Steiner points on any
+#: segment ("YY"): the format's rule that boundary nodes are the user's. One "Y" keeps only
+#: the segments on the domain's boundary, and Triangle split wake segments (fluid on both
+#: sides), whose edges were then missing from the mesh.
+DEFAULT_TRIANGLE_OPTIONS = "pq30YY"
 
 
 def triangle_available() -> bool:
@@ -56,8 +58,8 @@ def triangle_mesh(geometry: Geometry, options: str = DEFAULT_TRIANGLE_OPTIONS,
     geometry : Geometry
         A validated geometry.
     options : str
-        Triangle switches; must include ``p`` (a planar straight line graph). ``Y`` is
-        added if missing, so no Steiner points land on boundaries.
+        Triangle switches; must include ``p`` (a planar straight line graph). ``YY`` is
+        completed if missing, so no Steiner points land on any curve, wakes included.
     max_triangles : int, optional
         Fail with :class:`MeshLimitExceeded` above this many triangles.
     """
@@ -68,8 +70,7 @@ def triangle_mesh(geometry: Geometry, options: str = DEFAULT_TRIANGLE_OPTIONS,
                                 "'triangle' (pip install frod[baseline])") from exc
     if "p" not in options:
         options = "p" + options
-    if "Y" not in options:
-        options += "Y"
+    options += "Y" * max(0, 2 - options.count("Y"))
     graph = geometry.boundary_graph()
     data = {
         # copies: Triangle's wrapper wants writable buffers, the graph's arrays are frozen

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -194,6 +196,20 @@ def test_triangle_baseline_maps_boundaries(geometries):
     mesh = mc.generate(geometry, engine="triangle")
     assert mesh.info["engine"] == "triangle"
     assert set(mesh.boundary_edges) == {c.name for c in geometry.curves}
+    assert_conforming(mesh, geometry)
+
+
+@pytest.mark.parametrize("options", [None, "pq30", "pq30Y"])
+def test_triangle_baseline_keeps_wake_segments(options):
+    """The baseline honours the format's rule on every curve: with one ``Y`` Triangle kept
+    only the domain's boundary and split the first wake segment at the trailing edge, whose
+    edge was then missing from the mesh."""
+    pytest.importorskip("triangle")
+    path = Path(__file__).parent / "data" / "geometries" / "naca2412-a0-closed-wake.json"
+    geometry = mc.load_geometry(json.loads(path.read_text()))
+    extra = {} if options is None else {"triangle_options": options}
+    mesh = mc.generate(geometry, engine="triangle", **extra)
+    assert mesh.info["triangle_options"].count("Y") == 2
     assert_conforming(mesh, geometry)
 
 
