@@ -46,6 +46,20 @@ ANGLE_SLACK = 0.5
 #: At most this many violating cells are located (by centroid) in the certificate.
 MAX_LISTED_VIOLATIONS = 50
 
+#: A boundary face seen from the flattest corner of a cell above this angle (degrees), under
+#: more than this angle, is reported as too coarse for the mesh around it: no node is ever
+#: added on a boundary, so only the user can mend those cells, by giving the face more points.
+COARSE_FACE_ANGLE = 135.0
+#: ... when it is over this many times longer than the shortest face it meets.
+COARSE_FACE_RATIO = 3.0
+#: At most this many coarse faces are listed, flattest cell first, found from at most this
+#: many flat cells, flattest first.
+MAX_LISTED_FACES = 20
+MAX_EXAMINED_CELLS = 4096
+#: Besides the faces far longer than a face they meet, the longest faces are examined, at
+#: most this many.
+MAX_EXAMINED_FACES = 1024
+
 
 def _check_mesh(mesh: Mesh) -> None:
     if not isinstance(mesh, Mesh):
@@ -342,6 +356,59 @@ def _curves_without_layer(mesh: Mesh, in_layer: np.ndarray) -> list[str]:
     return sorted(bare)
 
 
+def _coarse_faces(mesh: Mesh, max_angle: np.ndarray) -> dict:
+    """Boundary faces under which the mesh is flat: faces several times longer than a face
+    they meet, or among the longest, seen from the flattest corner of a cell above
+    :data:`COARSE_FACE_ANGLE` under more than that angle. The cell on such a face, or the fan of cells its end nodes must
+    span along it (no node may lie on the face), cannot be better while the face is whole."""
+    none = {"angle": COARSE_FACE_ANGLE, "count": 0, "faces": []}
+    flat = np.flatnonzero(max_angle > COARSE_FACE_ANGLE)
+    if not len(flat) or not mesh.boundary_edges:
+        return none
+    names = list(mesh.boundary_edges)
+    curve_faces = [mesh.boundary_edges[name] for name in names]
+    faces = np.concatenate(curve_faces)
+    length = np.hypot(*(mesh.points[faces[:, 1]] - mesh.points[faces[:, 0]]).T)
+    owner = np.concatenate([np.full(len(e), i) for i, e in enumerate(curve_faces)])
+    index = np.concatenate([np.arange(len(e)) for e in curve_faces])
+    # The shortest boundary face at each node: a long face is one far longer than a face it
+    # meets, on its own curve or on the next curve of a chain.
+    shortest = np.full(mesh.n_points, np.inf)
+    np.minimum.at(shortest, faces[:, 0], length)
+    np.minimum.at(shortest, faces[:, 1], length)
+    beside = np.minimum(shortest[faces[:, 0]], shortest[faces[:, 1]])
+    # and the longest faces, whatever their neighbours (a far field of four faces)
+    longest = np.argsort(-length, kind="stable")[:MAX_EXAMINED_FACES]
+    long = np.union1d(np.flatnonzero(length > COARSE_FACE_RATIO * beside), longest)
+    flat = flat[np.argsort(-max_angle[flat], kind="stable")][:MAX_EXAMINED_CELLS]
+    corners = mesh.points[mesh.triangles[flat]]
+    widest = np.zeros(len(flat), dtype=np.int64)
+    best = np.zeros(len(flat))
+    for k in range(3):
+        u = corners[:, (k + 1) % 3] - corners[:, k]
+        w = corners[:, (k + 2) % 3] - corners[:, k]
+        here = np.arctan2(np.abs(u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]), (u * w).sum(axis=1))
+        widest = np.where(here > best, k, widest)
+        best = np.maximum(here, best)
+    apex = corners[np.arange(len(flat)), widest]
+    a = mesh.points[faces[long, 0]]
+    b = mesh.points[faces[long, 1]]
+    worst = np.zeros(len(long))
+    for start in range(0, len(apex), 256):
+        u = a[None] - apex[start:start + 256, None, :]
+        w = b[None] - apex[start:start + 256, None, :]
+        seen = np.degrees(np.arctan2(np.abs(u[..., 0] * w[..., 1] - u[..., 1] * w[..., 0]),
+                                     (u * w).sum(axis=-1)))
+        cell_angle = np.where(seen > COARSE_FACE_ANGLE,
+                              max_angle[flat[start:start + 256], None], 0.0)
+        worst = np.maximum(worst, cell_angle.max(axis=0))
+    found = [{"curve": names[owner[f]], "segment": int(index[f]), "length": float(length[f]),
+              "shortest_face_beside": float(beside[f]), "cell_max_angle": float(worst[j])}
+             for j, f in enumerate(long) if worst[j] > 0]
+    found.sort(key=lambda f: -f["cell_max_angle"])
+    return {"angle": COARSE_FACE_ANGLE, "count": len(found), "faces": found[:MAX_LISTED_FACES]}
+
+
 def quality(mesh: Mesh, tolerance: float = 0.6) -> dict:
     """Quality report of a mesh, with the paper's certificate.
 
@@ -392,6 +459,16 @@ def quality(mesh: Mesh, tolerance: float = 0.6) -> dict:
             layer's; ``None`` for the first) and ``max_angle``; ``curves_without_layer``
             names the wall and wake curves with no layer cell on any face (too coarse for
             layers: the method reverts to isotropy at every convex corner).
+        ``coarse_faces``
+            Boundary faces too coarse for the mesh around them, which only more points on
+            the face can mend (the mesher adds none on a boundary): faces over
+            :data:`COARSE_FACE_RATIO` times longer than the shortest face they meet, or
+            among the :data:`MAX_EXAMINED_FACES` longest, seen
+            from the flattest corner of a cell above ``angle`` (:data:`COARSE_FACE_ANGLE`)
+            under more than that angle. ``count``, and ``faces``, at most
+            :data:`MAX_LISTED_FACES`, flattest first: ``curve``, ``segment`` (face k joins
+            the curve's points k and k + 1), ``length``, ``shortest_face_beside`` and
+            ``cell_max_angle`` (the flattest such cell's largest angle).
     """
     _check_mesh(mesh)
     bounds = frod_bounds(tolerance)  # validates the tolerance before any work
@@ -432,4 +509,5 @@ def quality(mesh: Mesh, tolerance: float = 0.6) -> dict:
         },
         "certificate": _certificate(mesh, tolerance, bounds, cells, first, second, ratios),
         "layers": _layers(mesh, cells, heights),
+        "coarse_faces": _coarse_faces(mesh, max_angle),
     }

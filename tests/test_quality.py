@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mesher_core import Mesh, cell_quality, quality
-from mesher_core._quality import frod_bounds, neighbour_area_ratios
+from mesher_core._quality import COARSE_FACE_ANGLE, frod_bounds, neighbour_area_ratios
 
 
 def _single(points) -> Mesh:
@@ -184,6 +185,7 @@ def test_report_of_a_uniform_grid(make_grid_mesh):
                                          "area_ratio_B": 0}
     assert certificate["gamma_violations"] == [] and certificate["gamma_holds"] is True
     assert report["layers"] is None
+    assert report["coarse_faces"] == {"angle": 135.0, "count": 0, "faces": []}
 
 
 def test_area_ratio_histogram_and_overflow():
@@ -320,3 +322,56 @@ def test_report_rejects_bad_input(square_mesh):
         quality("mesh")
     with pytest.raises(ValueError, match="tolerance"):
         quality(square_mesh, tolerance=3.0)
+
+
+def _data_geometry(name):
+    import mesher_core as mc
+
+    path = Path(__file__).parent / "data" / "geometries" / f"{name}.json"
+    return mc.load_geometry(json.loads(path.read_text()))
+
+
+def test_coarse_faces_name_what_only_more_boundary_points_can_mend():
+    """A boundary face is never split, so a face far longer than the mesh around it keeps a
+    flat cell whatever the mesher does; the report names it (curve and face) instead."""
+    import mesher_core as mc
+
+    # A channel whose straight walls are given by their two end points, one face of 6 each,
+    # around a cylinder whose fine spacing fills the channel: the cells along the walls
+    # must fan out from the walls' end nodes.
+    inlet = [[0.0, 1.0 - k / 5] for k in range(6)]
+    outlet = [[6.0, k / 5] for k in range(6)]
+    turn = np.linspace(0.0, 2.0 * np.pi, 60, endpoint=False)
+    cylinder = np.column_stack([1.5 + 0.15 * np.cos(turn), 0.5 + 0.15 * np.sin(turn)])
+    channel = mc.load_geometry({"format": "frod.geometry/1", "curves": [
+        {"name": "bottom", "kind": "wall", "closed": False, "points": [[0, 0], [6, 0]]},
+        {"name": "outlet", "kind": "boundary", "closed": False, "points": outlet},
+        {"name": "top", "kind": "wall", "closed": False, "points": [[6, 1], [0, 1]]},
+        {"name": "inlet", "kind": "boundary", "closed": False, "points": inlet},
+        {"name": "cylinder", "kind": "wall", "points": cylinder.tolist()}]})
+    coarse = _strict_json(quality(mc.generate(channel)))["coarse_faces"]
+    assert coarse["count"] == 2
+    assert {(f["curve"], f["segment"]) for f in coarse["faces"]} == {("bottom", 0), ("top", 0)}
+    for face in coarse["faces"]:
+        assert face["length"] == 6.0 and face["shortest_face_beside"] == pytest.approx(0.2)
+        assert face["cell_max_angle"] > 150.0
+    # A closed curve: a plate whose sides are one face each between arcs of faces 0.0035.
+    mesh = mc.generate(_data_geometry("rounded-plate-one-face-sides"))
+    coarse = quality(mesh)["coarse_faces"]
+    edges = mesh.boundary_edges["body"]
+    lengths = np.hypot(*(mesh.points[edges[:, 1]] - mesh.points[edges[:, 0]]).T)
+    flat = [f for f in coarse["faces"] if f["curve"] == "body"]
+    assert flat and coarse["count"] == len(flat)
+    angles = cell_quality(mesh)["max_angle"]
+    for face in flat:
+        k = face["segment"]
+        assert face["length"] == pytest.approx(lengths[k]) and lengths[k] > 0.3
+        assert face["shortest_face_beside"] == pytest.approx(
+            min(lengths[k - 1], lengths[(k + 1) % len(lengths)]))
+        assert COARSE_FACE_ANGLE < face["cell_max_angle"] <= angles.max()
+    assert [f["cell_max_angle"] for f in flat] == sorted((f["cell_max_angle"] for f in flat),
+                                                         reverse=True)
+    # A mesh with no such face says so.
+    assert quality(mc.generate(_data_geometry("naca2412-a0-closed-wake")))["coarse_faces"][
+        "count"] == 0
+

@@ -12,6 +12,7 @@ from __future__ import annotations
 import base64
 import copy
 import json
+import math
 import re
 import signal
 from pathlib import Path
@@ -273,6 +274,38 @@ def test_a_bad_geometry_shows_the_problem_at_its_curve_and_point(page, servers):
     expect(page.locator("#status")).to_have_attribute("data-state", "succeeded")
     expect(page.locator("#error")).to_be_hidden()
     expect(view).to_have_attribute("data-highlight-curve", "")
+    assert page.log.errors == []
+
+
+def test_the_report_names_boundary_faces_too_coarse_for_the_mesh(page, servers):
+    home, _ = servers
+    # A channel whose straight walls are one face each, around a fine cylinder.
+    turn = [2 * math.pi * k / 60 for k in range(60)]
+    document = {"format": "frod.geometry/1", "curves": [
+        {"name": "bottom", "kind": "wall", "closed": False, "points": [[0, 0], [6, 0]]},
+        {"name": "outlet", "kind": "boundary", "closed": False,
+         "points": [[6.0, k / 5] for k in range(6)]},
+        {"name": "top", "kind": "wall", "closed": False, "points": [[6, 1], [0, 1]]},
+        {"name": "inlet", "kind": "boundary", "closed": False,
+         "points": [[0.0, 1.0 - k / 5] for k in range(6)]},
+        {"name": "cylinder", "kind": "wall",
+         "points": [[1.5 + 0.15 * math.cos(t), 0.5 + 0.15 * math.sin(t)] for t in turn]}]}
+    page.goto(home.url)
+    page.set_input_files("#geometry-file", files=[{
+        "name": "channel.json", "mimeType": "application/json",
+        "buffer": json.dumps(document).encode()}])
+    expect(page.locator("#geometry-summary")).to_contain_text("bottom")
+    page.click("#submit")
+    expect(page.locator("#status")).to_have_attribute("data-state", "succeeded")
+    with _api(home) as api:
+        report = api.get(f"/v1/mesh-jobs/{page.get_attribute('#status', 'data-job')}/report").json()
+    assert {f["curve"] for f in report["coarse_faces"]["faces"]} == {"bottom", "top"}
+    page.click("#tab-report")
+    expect(page.locator("#report")).to_have_attribute("data-ready", "true")
+    warning = page.locator("#coarse-faces")
+    expect(warning).to_be_visible()
+    expect(warning).to_contain_text("bottom face 0")
+    expect(warning).to_contain_text("top face 0")
     assert page.log.errors == []
 
 

@@ -64,6 +64,16 @@ export function renderReport(container, report) {
         ["Neighbour area ratio (median, max)", `${formatNumber(area.median)}, ${formatNumber(area.max)}`],
         ["Neighbour pairs with a ratio over 2", formatShare(area.share_over_2)],
       ], { class: "compact" })));
+  const coarse = report.coarse_faces;
+  if (coarse?.count) {
+    // Only the user can mend these: the mesher adds no node on a boundary.
+    const listed = coarse.faces.map((f) => `${f.curve} face ${f.segment} (length ${formatNumber(f.length)}, `
+      + `beside ${formatNumber(f.shortest_face_beside)}: cell ${formatNumber(f.cell_max_angle)}°)`);
+    container.append(h("p", { class: "note warning", id: "coarse-faces" },
+      `${formatNumber(coarse.count)} boundary face${coarse.count === 1 ? " is" : "s are"} too coarse for the mesh `,
+      `around ${coarse.count === 1 ? "it" : "them"} (cells over ${coarse.angle}° under faces that are never split): `,
+      `${listed.join("; ")}${coarse.count > coarse.faces.length ? "; ..." : ""}. Give these faces more points.`));
+  }
   if (certificate) {
     container.append(h("section", { class: "certificate-section" },
       h("h3", {}, "Certificate"),
