@@ -56,8 +56,8 @@ COARSE_FACE_RATIO = 3.0
 #: many flat cells, flattest first.
 MAX_LISTED_FACES = 20
 MAX_EXAMINED_CELLS = 4096
-#: Besides the faces far longer than a face they meet, the longest faces are examined, at
-#: most this many.
+#: At most this many of the faces far longer than a face they meet (the worst jumps), and
+#: this many of the longest faces, are examined.
 MAX_EXAMINED_FACES = 1024
 
 
@@ -377,9 +377,12 @@ def _coarse_faces(mesh: Mesh, max_angle: np.ndarray) -> dict:
     np.minimum.at(shortest, faces[:, 0], length)
     np.minimum.at(shortest, faces[:, 1], length)
     beside = np.minimum(shortest[faces[:, 0]], shortest[faces[:, 1]])
+    long = np.flatnonzero(length > COARSE_FACE_RATIO * beside)
+    if len(long) > MAX_EXAMINED_FACES:  # a curve whose spacing alternates: the worst jumps
+        long = long[np.argsort(-(length[long] / beside[long]), kind="stable")]
+        long = long[:MAX_EXAMINED_FACES]
     # and the longest faces, whatever their neighbours (a far field of four faces)
-    longest = np.argsort(-length, kind="stable")[:MAX_EXAMINED_FACES]
-    long = np.union1d(np.flatnonzero(length > COARSE_FACE_RATIO * beside), longest)
+    long = np.union1d(long, np.argsort(-length, kind="stable")[:MAX_EXAMINED_FACES])
     flat = flat[np.argsort(-max_angle[flat], kind="stable")][:MAX_EXAMINED_CELLS]
     corners = mesh.points[mesh.triangles[flat]]
     widest = np.zeros(len(flat), dtype=np.int64)
