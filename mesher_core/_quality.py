@@ -356,11 +356,19 @@ def _curves_without_layer(mesh: Mesh, in_layer: np.ndarray) -> list[str]:
     return sorted(bare)
 
 
+def _seen_angle(apex: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angle (degrees) under which points ``apex`` see the segments ``a``-``b`` (broadcast)."""
+    u, w = a - apex, b - apex
+    return np.degrees(np.arctan2(np.abs(u[..., 0] * w[..., 1] - u[..., 1] * w[..., 0]),
+                                 (u * w).sum(axis=-1)))
+
+
 def _coarse_faces(mesh: Mesh, max_angle: np.ndarray) -> dict:
     """Boundary faces under which the mesh is flat: faces several times longer than a face
     they meet, or among the longest, seen from the flattest corner of a cell above
-    :data:`COARSE_FACE_ANGLE` under more than that angle. The cell on such a face, or the fan of cells its end nodes must
-    span along it (no node may lie on the face), cannot be better while the face is whole."""
+    :data:`COARSE_FACE_ANGLE` under more than that angle. The cell on such a face, or the
+    fan of cells its end nodes must span along it (no node may lie on the face), cannot be
+    better while the face is whole."""
     none = {"angle": COARSE_FACE_ANGLE, "count": 0, "faces": []}
     flat = np.flatnonzero(max_angle > COARSE_FACE_ANGLE)
     if not len(flat) or not mesh.boundary_edges:
@@ -385,23 +393,14 @@ def _coarse_faces(mesh: Mesh, max_angle: np.ndarray) -> dict:
     long = np.union1d(long, np.argsort(-length, kind="stable")[:MAX_EXAMINED_FACES])
     flat = flat[np.argsort(-max_angle[flat], kind="stable")][:MAX_EXAMINED_CELLS]
     corners = mesh.points[mesh.triangles[flat]]
-    widest = np.zeros(len(flat), dtype=np.int64)
-    best = np.zeros(len(flat))
-    for k in range(3):
-        u = corners[:, (k + 1) % 3] - corners[:, k]
-        w = corners[:, (k + 2) % 3] - corners[:, k]
-        here = np.arctan2(np.abs(u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]), (u * w).sum(axis=1))
-        widest = np.where(here > best, k, widest)
-        best = np.maximum(here, best)
-    apex = corners[np.arange(len(flat)), widest]
+    at_corner = np.column_stack([_seen_angle(corners[:, k], corners[:, (k + 1) % 3],
+                                             corners[:, (k + 2) % 3]) for k in range(3)])
+    apex = corners[np.arange(len(flat)), at_corner.argmax(axis=1)]
     a = mesh.points[faces[long, 0]]
     b = mesh.points[faces[long, 1]]
     worst = np.zeros(len(long))
     for start in range(0, len(apex), 256):
-        u = a[None] - apex[start:start + 256, None, :]
-        w = b[None] - apex[start:start + 256, None, :]
-        seen = np.degrees(np.arctan2(np.abs(u[..., 0] * w[..., 1] - u[..., 1] * w[..., 0]),
-                                     (u * w).sum(axis=-1)))
+        seen = _seen_angle(apex[start:start + 256, None, :], a[None], b[None])
         cell_angle = np.where(seen > COARSE_FACE_ANGLE,
                               max_angle[flat[start:start + 256], None], 0.0)
         worst = np.maximum(worst, cell_angle.max(axis=0))
