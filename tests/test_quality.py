@@ -339,16 +339,7 @@ def test_coarse_faces_name_what_only_more_boundary_points_can_mend():
     # A channel whose straight walls are given by their two end points, one face of 6 each,
     # around a cylinder whose fine spacing fills the channel: the cells along the walls
     # must fan out from the walls' end nodes.
-    inlet = [[0.0, 1.0 - k / 5] for k in range(6)]
-    outlet = [[6.0, k / 5] for k in range(6)]
-    turn = np.linspace(0.0, 2.0 * np.pi, 60, endpoint=False)
-    cylinder = np.column_stack([1.5 + 0.15 * np.cos(turn), 0.5 + 0.15 * np.sin(turn)])
-    channel = mc.load_geometry({"format": "frod.geometry/1", "curves": [
-        {"name": "bottom", "kind": "wall", "closed": False, "points": [[0, 0], [6, 0]]},
-        {"name": "outlet", "kind": "boundary", "closed": False, "points": outlet},
-        {"name": "top", "kind": "wall", "closed": False, "points": [[6, 1], [0, 1]]},
-        {"name": "inlet", "kind": "boundary", "closed": False, "points": inlet},
-        {"name": "cylinder", "kind": "wall", "points": cylinder.tolist()}]})
+    channel = _data_geometry("channel-two-point-walls")
     coarse = _strict_json(quality(mc.generate(channel)))["coarse_faces"]
     assert coarse["count"] == 2
     assert {(f["curve"], f["segment"]) for f in coarse["faces"]} == {("bottom", 0), ("top", 0)}

@@ -12,7 +12,6 @@ from __future__ import annotations
 import base64
 import copy
 import json
-import math
 import re
 import signal
 from pathlib import Path
@@ -243,6 +242,15 @@ def _crossing_geometry() -> dict:
     return document
 
 
+def _load_file(page, url: str, name: str, document: dict, summary: str) -> None:
+    """Load the page and choose ``document`` as a file, as a user would; the geometry's
+    summary must name ``summary``."""
+    page.goto(url)
+    page.set_input_files("#geometry-file", files=[{
+        "name": name, "mimeType": "application/json", "buffer": json.dumps(document).encode()}])
+    expect(page.locator("#geometry-summary")).to_contain_text(summary)
+
+
 def test_a_bad_geometry_shows_the_problem_at_its_curve_and_point(page, servers):
     home, _ = servers
     document = _crossing_geometry()
@@ -250,11 +258,7 @@ def test_a_bad_geometry_shows_the_problem_at_its_curve_and_point(page, servers):
         problem = api.post("/v1/mesh-jobs", content=json.dumps(document),
                            headers={"Content-Type": "application/json"}).json()
     assert problem["curve"] == "hole"
-    page.goto(home.url)
-    page.set_input_files("#geometry-file", files=[{
-        "name": "crossing.json", "mimeType": "application/json",
-        "buffer": json.dumps(document).encode()}])
-    expect(page.locator("#geometry-summary")).to_contain_text("outer, hole")
+    _load_file(page, home.url, "crossing.json", document, "outer, hole")
     page.click("#submit")
     expect(page.locator("#error")).to_be_visible()
     expect(page.locator("#status")).to_have_attribute("data-state", "error")
@@ -280,21 +284,8 @@ def test_a_bad_geometry_shows_the_problem_at_its_curve_and_point(page, servers):
 def test_the_report_names_boundary_faces_too_coarse_for_the_mesh(page, servers):
     home, _ = servers
     # A channel whose straight walls are one face each, around a fine cylinder.
-    turn = [2 * math.pi * k / 60 for k in range(60)]
-    document = {"format": "frod.geometry/1", "curves": [
-        {"name": "bottom", "kind": "wall", "closed": False, "points": [[0, 0], [6, 0]]},
-        {"name": "outlet", "kind": "boundary", "closed": False,
-         "points": [[6.0, k / 5] for k in range(6)]},
-        {"name": "top", "kind": "wall", "closed": False, "points": [[6, 1], [0, 1]]},
-        {"name": "inlet", "kind": "boundary", "closed": False,
-         "points": [[0.0, 1.0 - k / 5] for k in range(6)]},
-        {"name": "cylinder", "kind": "wall",
-         "points": [[1.5 + 0.15 * math.cos(t), 0.5 + 0.15 * math.sin(t)] for t in turn]}]}
-    page.goto(home.url)
-    page.set_input_files("#geometry-file", files=[{
-        "name": "channel.json", "mimeType": "application/json",
-        "buffer": json.dumps(document).encode()}])
-    expect(page.locator("#geometry-summary")).to_contain_text("bottom")
+    path = Path(__file__).parent / "data" / "geometries" / "channel-two-point-walls.json"
+    _load_file(page, home.url, "channel.json", json.loads(path.read_text()), "bottom")
     page.click("#submit")
     expect(page.locator("#status")).to_have_attribute("data-state", "succeeded")
     with _api(home) as api:
