@@ -509,9 +509,10 @@ cdef class FrontalRows:
         return False
 
     cdef bint flat_on_boundary(self, int v) noexcept nogil:
-        """Whether the new vertex v sees a boundary face of its fan under an angle above
-        ``BOUNDARY_FLAT_ANGLE`` (the spacing test looks at the faces near v only as far as its
-        radius reaches; a coarse face farther off can still end up opposite v)."""
+        """Whether the new vertex v sees a hard edge of its fan under an angle above
+        ``BOUNDARY_FLAT_ANGLE`` (a boundary face) or ``LAYER_FLAT_ANGLE`` (a wedge's face; see
+        ``flat_cos``). The spacing test looks at the faces near v only as far as its radius
+        reaches; a coarse face farther off can still end up opposite v."""
         cdef int t0 = self.tri.vtri[v], t = t0, j, guard = 0
         while True:
             j = corner_of(self.tri.tv, t, v)
