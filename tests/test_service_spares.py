@@ -9,7 +9,11 @@ import time
 
 import pytest
 
+import mesher_core
+from service.queue._embedded import EmbeddedJobQueue
 from service.queue._process import JobProcess
+from service.queue._store import JobStore
+from service.settings import Settings
 from service.queue._runner import warm_up_idle
 from service_conftest_helpers import supervise_job_process
 
@@ -33,6 +37,35 @@ def test_a_job_given_to_a_warming_spare_runs_and_succeeds(tmp_path, pause_s):
     assert outcome.summary["triangles"] > 0 and outcome.summary["tolerance"] == 0.6
     assert (job_dir / "mesh.npz").stat().st_size == outcome.files["mesh"]["bytes"]
     assert (job_dir / "formats" / "mesh.msh41").read_bytes().startswith(b"$MeshFormat")
+
+
+def test_a_spare_given_the_validated_geometry_meshes_it_without_the_document(tmp_path):
+    # The server validated the document at submission; the job gets that Geometry and neither
+    # reads nor checks the document again. No geometry.json and no JSON: it must use it.
+    geometry = mesher_core.load_geometry(SQUARE)
+    spare = JobProcess.spare(multiprocessing.get_context("fork"))
+    job_dir = tmp_path / "job"
+    spare.assign(job_dir, engine="frod", max_triangles=None, test_hook=None, timeout_s=60,
+                 ready_formats=("msh41",), geometry=None, validated=geometry)
+    outcome = supervise_job_process(spare)
+    assert outcome.status == "succeeded", outcome
+    assert not (job_dir / "geometry.json").exists()
+    expected = mesher_core.generate(geometry)
+    assert outcome.summary["triangles"] == expected.n_triangles
+    assert (job_dir / "formats" / "mesh.msh41").read_bytes().startswith(b"$MeshFormat")
+
+
+def test_the_embedded_queue_hands_the_validated_geometry_to_the_job_that_starts_it(tmp_path):
+    settings = Settings(data_dir=tmp_path / "data")
+    queue = EmbeddedJobQueue(settings)
+    queue.store = JobStore(tmp_path / "jobs.sqlite3")  # a store without a supervisor
+    geometry = mesher_core.load_geometry(SQUARE)
+    job = queue.submit(SQUARE, "frod", principal="anonymous", validated=geometry).job
+    unchecked = queue.submit(SQUARE, "frod", principal="anonymous").job
+    assert queue._validated.pop(job.id) is geometry
+    assert queue._validated.pop(job.id) is None  # handed over once
+    assert queue._validated.pop(unchecked.id) is None  # the job validates it itself
+    queue.store.close()
 
 
 def test_warm_up_stops_between_rows_once_a_job_arrives():

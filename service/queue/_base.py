@@ -428,8 +428,13 @@ class JobQueue(abc.ABC):
     # Jobs -------------------------------------------------------------------------------------
     @abc.abstractmethod
     def submit(self, document: Mapping[str, Any], engine: str, *, principal: str,
-               idempotency_key: str | None = None) -> SubmitOutcome:
+               idempotency_key: str | None = None,
+               validated: mesher_core.Geometry | None = None) -> SubmitOutcome:
         """Queue a validated geometry document for meshing with ``engine``.
+
+        ``validated`` is what :func:`mesher_core.load_geometry` made of ``document``, when the
+        caller has it: a backend may hand it to the job process instead of the document, which
+        spares the job parsing and validating it again.
 
         Raises
         ------

@@ -15,6 +15,7 @@ is taken. A job's outcome is recorded as soon as its process reports it; the pro
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import errno
 import logging
@@ -29,6 +30,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
+
+import mesher_core
 
 from ..problems import problem_body
 from ..settings import Settings
@@ -89,6 +92,26 @@ def _job_malloc_tunables():
         yield
     finally:
         os.environ.pop("GLIBC_TUNABLES", None)
+
+
+class _RecentItems:
+    """A thread-safe mapping that keeps only the ``limit`` most recently put items."""
+
+    def __init__(self, limit: int) -> None:
+        self.limit = limit
+        self._items: collections.OrderedDict[str, Any] = collections.OrderedDict()
+        self._lock = threading.Lock()
+
+    def put(self, key: str, value: Any) -> None:
+        with self._lock:
+            self._items[key] = value
+            while len(self._items) > self.limit:
+                self._items.popitem(last=False)
+
+    def pop(self, key: str) -> Any:
+        """The item put under ``key`` (now removed), or None."""
+        with self._lock:
+            return self._items.pop(key, None)
 
 
 @dataclass
@@ -331,6 +354,7 @@ class _Supervisor:
         folder = self.queue.job_dir(job_id)
         geometry = self.store.geometry(job_id)  # None: submitted with geometry.json only
         inline = geometry is not None and len(geometry) <= self.inline_geometry_bytes
+        validated = self.queue._validated.pop(job_id)
         # geometry.json is made again from the store whenever the job starts: it needs no
         # fsync. A spare handed a large geometry reads it at once, so it is written first.
         if geometry is not None and not inline:
@@ -338,7 +362,8 @@ class _Supervisor:
         while self.spares:
             spare = self.spares.pop(0)
             try:
-                spare.assign(folder, geometry=geometry if inline else None, **options)
+                spare.assign(folder, geometry=geometry if inline else None,
+                             validated=validated if inline else None, **options)
                 return spare
             except RuntimeError:
                 spare.kill()
@@ -404,6 +429,9 @@ class EmbeddedJobQueue(JobQueue):
         self.data_dir = Path(settings.data_dir)
         self.store: JobStore | None = None  # type: ignore[assignment]
         self.supervisor: _Supervisor | None = None
+        # Geometries validated at submission, until their job starts here (a job started by
+        # another server process, or after a restart, validates its document itself).
+        self._validated = _RecentItems(limit=256)
 
     def job_dir(self, job_id: str) -> Path:
         """Folder of one job's files."""
@@ -438,7 +466,8 @@ class EmbeddedJobQueue(JobQueue):
             self.store.close()
 
     def submit(self, document: Mapping[str, Any], engine: str, *, principal: str,
-               idempotency_key: str | None = None) -> SubmitOutcome:
+               idempotency_key: str | None = None,
+               validated: mesher_core.Geometry | None = None) -> SubmitOutcome:
         fingerprint = fingerprint_request(document, engine)
         if idempotency_key is not None:
             existing = self._idempotent_match(principal, idempotency_key, fingerprint)
@@ -446,13 +475,14 @@ class EmbeddedJobQueue(JobQueue):
                 return SubmitOutcome(existing, created=False)
         job_id = new_job_id()
         folder = self.job_dir(job_id)
+        geometry = document_json(document)
         try:
             # The geometry goes into the job store with the job: one commit (one fsync) makes
             # the submission durable. The job process gets it from the supervisor.
             job = self.store.insert(job_id=job_id, principal=principal, engine=engine,
                                     fingerprint=fingerprint, idempotency_key=idempotency_key,
                                     max_active=self.settings.max_active_jobs_per_key,
-                                    geometry=document_json(document))
+                                    geometry=geometry)
         except BaseException as exc:
             # Nothing of a refused submission stays behind (its folder would never be freed).
             shutil.rmtree(folder, ignore_errors=True)
@@ -466,6 +496,8 @@ class EmbeddedJobQueue(JobQueue):
             if existing is None:
                 raise RuntimeError("idempotency key vanished while resolving a conflict")
             return SubmitOutcome(existing, created=False)
+        if validated is not None and len(geometry) <= _Supervisor.inline_geometry_bytes:
+            self._validated.put(job_id, validated)
         if self.supervisor is not None:
             self.supervisor.wake()
         return SubmitOutcome(job, created=True)

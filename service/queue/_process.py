@@ -126,11 +126,13 @@ class JobProcess:
     def assign(self, job_dir: Path, *, engine: str, max_triangles: int | None,
                test_hook: str | None, timeout_s: float, cancel_grace_s: float = 0.3,
                ready_formats: tuple[str, ...] = (), memory_mb: int = 0,
-               geometry: bytes | None = None) -> None:
+               geometry: bytes | None = None, validated: Any = None) -> None:
         """Give a spare its job; the time limit runs from now.
 
         ``geometry`` is the document's JSON, sent with the job; without it the process reads
-        ``geometry.json`` in ``job_dir``.
+        ``geometry.json`` in ``job_dir``. ``validated``, when given, is the document already
+        validated (a :class:`mesher_core.Geometry`): the process meshes it without reading or
+        checking the document again.
 
         Raises
         ------
@@ -145,7 +147,8 @@ class JobProcess:
             self._control.send(("job", {"job_dir": str(job_dir), "engine": engine,
                                         "max_triangles": max_triangles, "test_hook": test_hook,
                                         "ready_formats": tuple(ready_formats),
-                                        "memory_mb": memory_mb, "geometry": geometry}))
+                                        "memory_mb": memory_mb, "geometry": geometry,
+                                        "validated": validated}))
         except OSError as exc:
             raise RuntimeError("the spare job process is gone") from exc
         self.assigned = True

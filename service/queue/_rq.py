@@ -41,6 +41,8 @@ from rq import Queue, Worker, get_current_job
 from rq.job import Job as RQJob
 from rq.job import JobStatus
 
+import mesher_core
+
 from ..problems import problem_body
 from ..settings import Settings
 from ._base import (DURATION_BUCKETS, JOB_STATUSES, IdempotencyConflict, JobNotFinished, JobPage,
@@ -460,7 +462,9 @@ class RQJobQueue(JobQueue):
 
     @_redis_guard
     def submit(self, document: Mapping[str, Any], engine: str, *, principal: str,
-               idempotency_key: str | None = None) -> SubmitOutcome:
+               idempotency_key: str | None = None,
+               validated: mesher_core.Geometry | None = None) -> SubmitOutcome:
+        # ``validated`` is not used: a worker on another machine gets the document's JSON.
         fingerprint = fingerprint_request(document, engine)
         job_id = new_job_id()
         created, winner = self.jobs.submit(

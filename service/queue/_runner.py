@@ -13,6 +13,7 @@ import io
 import json
 import logging
 import os
+import queue as _queue
 import sys
 import threading
 import time
@@ -40,15 +41,16 @@ _log = logging.getLogger("service.job")
 _EXIT_ORPHANED = 75
 
 
-def run_mesh_job(geometry_doc: dict, engine: str, progress_cb: ProgressCallback | None,
+def run_mesh_job(geometry_doc: dict | mesher_core.Geometry, engine: str, progress_cb: ProgressCallback | None,
                  should_cancel: Callable[[], bool] | None, *, max_triangles: int | None = None,
                  generate: GenerateFunction | None = None) -> tuple[Mesh, dict]:
     """Mesh one geometry document.
 
     Parameters
     ----------
-    geometry_doc : dict
-        A ``frod.geometry/1`` document.
+    geometry_doc : dict or mesher_core.Geometry
+        A ``frod.geometry/1`` document, or one already validated by
+        :func:`mesher_core.load_geometry` (the job then spares itself doing it again).
     engine : str
         ``"frod"`` or ``"triangle"``.
     progress_cb : callable or None
@@ -73,7 +75,8 @@ def run_mesh_job(geometry_doc: dict, engine: str, progress_cb: ProgressCallback 
     mesher_core.MesherError
         Whatever the mesher raises on purpose (invalid geometry, cancellation, limits...).
     """
-    geometry = mesher_core.load_geometry(geometry_doc)
+    geometry = (geometry_doc if isinstance(geometry_doc, mesher_core.Geometry)
+                else mesher_core.load_geometry(geometry_doc))
     mesh_function = generate or mesher_core.generate
     if progress_cb is not None:
         progress_cb(Progress("meshing"))
@@ -232,25 +235,60 @@ def spare_process_main(control: Any, reports: Any) -> None:
     """Entry point of a spare job process, started before there is a job for it.
 
     It waits on ``control`` for
-    ``("job", {job_dir, engine, max_triangles, test_hook, ready_formats, memory_mb, geometry})``
-    (``geometry``: the document's JSON, or None to read ``geometry.json``) and runs
-    that job as :func:`job_process_main` would, on the same pipes. ``"warm"`` before it (sent
-    only while no job waits) has it run :func:`warm_up_idle` first. End of file on ``control``
-    (the supervisor is gone, or stopped it) ends the process.
+    ``("job", {job_dir, engine, max_triangles, test_hook, ready_formats, memory_mb, geometry,
+    validated})`` (``geometry``: the document's JSON, or None to read ``geometry.json``;
+    ``validated``, optional: the document already validated, a :class:`mesher_core.Geometry`)
+    and runs that job as :func:`job_process_main` would, on the same pipes. ``"warm"`` before
+    it (sent only while no job waits) has it run :func:`warm_up_idle` first. End of file on
+    ``control`` (the supervisor is gone, or stopped it) ends the process.
     """
     logging.basicConfig(stream=sys.stderr, level=logging.INFO)
-    try:
-        message = control.recv()
-        if message == "warm":
-            warm_up_idle(control.poll)
-            message = control.recv()
-    except (EOFError, OSError):
-        os._exit(_EXIT_ORPHANED)
+    # The thread that reads the control pipe starts now, while the spare waits: started
+    # after the job arrives, it held the job up by a thread start (a millisecond or more
+    # when the other core is busy).
+    supervisor = _SupervisorLink(control)
+    message = supervisor.next_message()
+    if message == "warm":
+        warm_up_idle(supervisor.has_message)
+        message = supervisor.next_message()
     if not (isinstance(message, tuple) and len(message) == 2 and message[0] == "job"):
         os._exit(0)
     job = message[1]
-    _run_job(job["job_dir"], job["engine"], job["max_triangles"], job["test_hook"], control,
-             reports, tuple(job["ready_formats"]), job["memory_mb"], job.get("geometry"))
+    _run_job(job["job_dir"], job["engine"], job["max_triangles"], job["test_hook"], supervisor,
+             reports, tuple(job["ready_formats"]), job["memory_mb"], job.get("geometry"),
+             job.get("validated"))
+
+
+class _SupervisorLink:
+    """The read end of the control pipe, read by a thread of its own for the process's life.
+
+    ``"cancel"`` sets :attr:`cancel`; any other message waits for :meth:`next_message`. End
+    of file (the supervisor is gone) ends the process at once rather than let it run
+    unsupervised.
+    """
+
+    def __init__(self, control: Any) -> None:
+        self.cancel = threading.Event()
+        self._messages: _queue.SimpleQueue = _queue.SimpleQueue()
+        self._control = control
+        threading.Thread(target=self._read, name="frod-job-control", daemon=True).start()
+
+    def _read(self) -> None:
+        while True:
+            try:
+                message = self._control.recv()
+            except (EOFError, OSError):
+                os._exit(_EXIT_ORPHANED)
+            if message == "cancel":
+                self.cancel.set()
+            else:
+                self._messages.put(message)
+
+    def next_message(self) -> Any:
+        return self._messages.get()
+
+    def has_message(self) -> bool:
+        return not self._messages.empty()
 
 
 def _warm_up_geometry() -> dict:
@@ -298,20 +336,10 @@ def warm_up_idle(job_arrived: Callable[[], bool]) -> bool:
 
 def _run_job(job_dir: str, engine: str, max_triangles: int | None, test_hook: str | None,
              control: Any, reports: Any, ready_formats: tuple[str, ...],
-             memory_mb: int, geometry: bytes | None = None) -> None:
+             memory_mb: int, geometry: bytes | None = None,
+             validated: mesher_core.Geometry | None = None) -> None:
     limit_memory(memory_mb)
-    cancel = threading.Event()
-
-    def watch_supervisor() -> None:
-        while True:
-            try:
-                message = control.recv()
-            except (EOFError, OSError):
-                os._exit(_EXIT_ORPHANED)
-            if message == "cancel":
-                cancel.set()
-
-    threading.Thread(target=watch_supervisor, name="frod-job-control", daemon=True).start()
+    supervisor = control if isinstance(control, _SupervisorLink) else _SupervisorLink(control)
     throttle = _Throttle(0.1)
 
     def send_progress(progress: Progress) -> None:
@@ -321,10 +349,10 @@ def _run_job(job_dir: str, engine: str, max_triangles: int | None, test_hook: st
                                        "triangles": int(progress.triangles)}))
 
     folder = Path(job_dir)
-    document = json.loads(geometry if geometry is not None
-                          else (folder / "geometry.json").read_bytes())
+    document = validated if validated is not None else json.loads(
+        geometry if geometry is not None else (folder / "geometry.json").read_bytes())
     status, details, files, mesh = _execute(document, engine, progress_cb=send_progress,
-                                            should_cancel=cancel.is_set,
+                                            should_cancel=supervisor.cancel.is_set,
                                             max_triangles=max_triangles, test_hook=test_hook)
     if status == "succeeded":
         try:
@@ -350,23 +378,42 @@ def _run_job(job_dir: str, engine: str, max_triangles: int | None, test_hook: st
 
 def _store_results(folder: Path, files: dict[str, bytes],
                    ready_formats: tuple[str, ...], mesh: Mesh | None = None) -> dict[str, Any]:
-    """Write a succeeded job's files atomically; their ``{file, sha256, bytes}`` records."""
-    records = {}
-    for name, data in files.items():
-        file_name = f"{name}.npz"
-        checksum = write_atomically(folder / file_name, data)
-        records[name] = {"file": file_name, "sha256": checksum, "bytes": len(data)}
-    if ready_formats:
-        if mesh is None:
-            mesh = unpack_mesh(files["mesh"])
-        (folder / "formats").mkdir(exist_ok=True)
-        for fmt in ready_formats:
-            buffer = io.BytesIO()
-            mesher_core.write_mesh(mesh, buffer, fmt)
-            data = buffer.getvalue()
-            file_name = f"formats/mesh.{fmt}"
-            # Not fsynced: the server writes it again from mesh.npz if it is ever damaged.
-            records[f"format:{fmt}"] = {"file": file_name, "bytes": len(data),
-                                        "sha256": write_atomically(folder / file_name, data,
-                                                                   durable=False)}
-    return records
+    """Write a succeeded job's files atomically; their ``{file, sha256, bytes}`` records.
+
+    The durable files are written by a thread while this one formats the ready formats: an
+    fsync waits for the disk without the GIL, so the wait and the formatting overlap.
+    """
+    records: dict[str, Any] = {}
+    derived: dict[str, Any] = {}
+    durable_error: list[BaseException] = []
+
+    def write_durable() -> None:
+        try:
+            for name, data in files.items():
+                file_name = f"{name}.npz"
+                checksum = write_atomically(folder / file_name, data)
+                records[name] = {"file": file_name, "sha256": checksum, "bytes": len(data)}
+        except BaseException as exc:  # noqa: BLE001 - raised again in the caller's thread
+            durable_error.append(exc)
+
+    writer = threading.Thread(target=write_durable, name="frod-job-store")
+    writer.start()
+    try:
+        if ready_formats:
+            if mesh is None:
+                mesh = unpack_mesh(files["mesh"])
+            (folder / "formats").mkdir(parents=True, exist_ok=True)
+            for fmt in ready_formats:
+                buffer = io.BytesIO()
+                mesher_core.write_mesh(mesh, buffer, fmt)
+                data = buffer.getvalue()
+                file_name = f"formats/mesh.{fmt}"
+                # Not fsynced: the server writes it again from mesh.npz if it is ever damaged.
+                derived[f"format:{fmt}"] = {"file": file_name, "bytes": len(data),
+                                            "sha256": write_atomically(folder / file_name, data,
+                                                                       durable=False)}
+    finally:
+        writer.join()
+    if durable_error:
+        raise durable_error[0]
+    return {**records, **derived}

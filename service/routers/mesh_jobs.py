@@ -85,9 +85,9 @@ def _parse_wait(prefer: str | None) -> float | None:
     return None
 
 
-def _validate_geometry(document: dict[str, Any]) -> None:
+def _validate_geometry(document: dict[str, Any]) -> mesher_core.Geometry:
     try:
-        mesher_core.load_geometry(document)
+        return mesher_core.load_geometry(document)
     except mesher_core.GeometryError as exc:
         where = {"pointer": exc.pointer or None, "curve": exc.curve, "point": exc.point}
         raise Problem(422, "geometry-invalid", str(exc), title="Invalid geometry", **where,
@@ -174,8 +174,9 @@ def _parse_validate_submit(queue: Any, body: bytes, engine: str, max_points: int
                            principal: str, idempotency_key: str | None) -> Any:
     """Parse and validate a submitted geometry and queue its job (raises the Problem)."""
     document = parse_geometry_body(body, max_points=max_points)
-    _validate_geometry(document)
-    return queue.submit(document, engine, principal=principal, idempotency_key=idempotency_key)
+    validated = _validate_geometry(document)
+    return queue.submit(document, engine, principal=principal, idempotency_key=idempotency_key,
+                        validated=validated)
 
 
 @router.get("", response_model=MeshJobPage, summary="List jobs, newest first",
