@@ -782,8 +782,9 @@ def _count_enclosing_loops(points: np.ndarray, loop_nodes: Sequence[np.ndarray],
     """For each query point, how many loops (but the one ``left_out``, or -1) contain it."""
     segments = np.concatenate([np.column_stack((n, _cyclic_next(n))) for n in loop_nodes])
     offsets = np.concatenate(([0], np.cumsum([len(n) for n in loop_nodes]))).astype(np.int64)
-    boxes = np.array([np.concatenate((points[n].min(axis=0), points[n].max(axis=0)))
-                      for n in loop_nodes])
+    # Column by column: NumPy reduces an (n, 2) array along axis 0 about 20 times slower.
+    boxes = np.array([(points[n, 0].min(), points[n, 1].min(), points[n, 0].max(),
+                       points[n, 1].max()) for n in loop_nodes], dtype=np.float64)
     return _crossings_cy.containment_depth(points, segments, offsets, boxes,
                                            np.asarray(queries, dtype=np.float64).reshape(-1, 2),
                                            np.asarray(left_out, dtype=np.int64))
