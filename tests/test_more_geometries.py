@@ -183,6 +183,12 @@ SWEEP_CASES = {
     "two-squares-gap-ns": (130.0, 0.0),
     # two cylinders 0.002 apart (with disconnect): the same, 168.0
     "two-circles-gap-ns": (130.0, 0.0),
+    # a flap 0.001 under a main element whose faces there are 0.005 long (layers 0.05, AR
+    # 100): the flap's layer filled half the gap and left 157-degree cells on the main's
+    # faces; layers now leave 0.4 of the face across free (141.3, as without layers)
+    "flap-gap-0.001-ns": (145.0, 0.0),
+    # slat, main and flap with gaps of 0.002: the same, 157.4 -> 137.7
+    "three-element-gap-0.002-ns": (140.0, 0.0),
     # a 24-face cylinder with layers 0.15 thick: fronts stalled after one row (468 triangles,
     # the initial needles out to the far field, isotropic min angle 0.66)
     "coarse-cylinder-ns": (130.0, 1.0),
@@ -263,3 +269,4 @@ def test_fronts_that_met_are_not_restarted(shared_dir):
     for name in ("naca0012-euler", "three-element-ns", "naca0012-wake-ns"):
         mesh = mc.generate(mc.load_geometry(shared_dir / "geometries" / f"{name}.json"))
         assert mesh.info["restarts"] == 0, name
+

@@ -30,6 +30,12 @@ __all__ = ["WedgeLayers", "build_wedges", "RAY_SHARE_STRETCHED", "RAY_SHARE_OTHE
 RAY_SHARE_STRETCHED = 0.45
 #: ... and when it meets a boundary that grows no layer (far field, inlet, outlet).
 RAY_SHARE_OTHER = 0.8
+#: Where a node's normal meets another boundary within reach, the gap its layer leaves is at
+#: least this many times the length of the face it meets, so that the cells on that face have
+#: room: a flap's layer that filled half of a gap 5 times narrower than the main element's faces
+#: across it left 157-degree cells on them, and a layer grown to within a few hundredths of a
+#: far field's faces 165-degree ones.
+GAP_CLEARANCE = 0.4
 #: Last rows are complete within this share of a height (round-off in the running sums).
 THICKNESS_SLACK = 0.25
 #: A column stops where its cells would be wider than this many isotropic spacings.
@@ -130,7 +136,8 @@ def _in_a_pair(pairs: np.ndarray, left: np.ndarray, right: np.ndarray, n: int) -
 
 def _free_distance(origins: np.ndarray, normals: np.ndarray, own: np.ndarray,
                    graph: BoundaryGraph, stretched_segment: np.ndarray, reach: float):
-    """Distance along each normal ray to the first boundary face, and whether it is stretched.
+    """Distance along each normal ray to the first boundary face, whether that face is
+    stretched, and its length.
 
     Faces incident to the ray's own node are skipped. Nodes are handled in spatially compact
     chunks (they come in string order) against the faces near the chunk only.
@@ -142,6 +149,8 @@ def _free_distance(origins: np.ndarray, normals: np.ndarray, own: np.ndarray,
     hi_seg = np.maximum(a, b)
     free = np.full(len(origins), np.inf)
     kind = np.zeros(len(origins), dtype=bool)
+    hit_length = np.zeros(len(origins))
+    seg_length = np.linalg.norm(b - a, axis=1)
     for start in range(0, len(origins), RAY_CHUNK):
         o = origins[start:start + RAY_CHUNK]
         n = normals[start:start + RAY_CHUNK]
@@ -166,7 +175,8 @@ def _free_distance(origins: np.ndarray, normals: np.ndarray, own: np.ndarray,
         best = t[np.arange(len(o)), k]
         free[start:start + RAY_CHUNK] = best
         kind[start:start + RAY_CHUNK] = stretched_segment[near][k] & np.isfinite(best)
-    return free, kind
+        hit_length[start:start + RAY_CHUNK] = np.where(np.isfinite(best), seg_length[near][k], 0)
+    return free, kind, hit_length
 
 
 def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
@@ -203,10 +213,11 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
     for s in strings:
         base = graph.points[s.nodes]
         normals = _normals(base, s.closed)
-        free, stretched = _free_distance(base, normals, s.nodes, graph, stretched_segment,
-                                         2.0 * layers.thickness)
+        free, stretched, hit_length = _free_distance(base, normals, s.nodes, graph,
+                                                     stretched_segment, 2.0 * layers.thickness)
         share = np.where(stretched, RAY_SHARE_STRETCHED, RAY_SHARE_OTHER)
-        thickness = _limit_slope(np.minimum(layers.thickness, share * free), base, s.closed)
+        room = np.maximum(free - GAP_CLEARANCE * hit_length, 0.0)
+        thickness = _limit_slope(np.minimum(layers.thickness, share * room), base, s.closed)
         active = np.ones(len(s.nodes), dtype=bool)
         passive = np.zeros(len(s.nodes), dtype=bool)
         if not s.closed:
