@@ -211,6 +211,7 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
               "smoothing_moves": smoothed,
               "relief_moves": relieved,
               "repair_nodes": background.repair_nodes,
+              "liaison_nodes": background.liaison_nodes,
               "unrepaired_liaisons": background.unrepaired,
               "stage_seconds": stage_seconds,
               **({} if wedges is None else {

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +12,7 @@ import pytest
 
 import mesher_core as mc
 from mesher_core._quality import frod_bounds
-from mesher_core.background import build_background
+from mesher_core.background import _background, build_background
 from mesher_core.frontal import CLOSE_ANGLE
 
 EULER = ["naca0012-euler", "three-element-euler", "square-hole"]
@@ -151,13 +152,17 @@ def test_closing_rows_leave_no_cell_above_the_closing_angle_away_from_boundaries
     assert certificate["measured"]["max_angle"] <= CLOSE_ANGLE + 0.5
 
 
-def test_disconnect_repair_keeps_fine_spacing_out_of_the_gap(geometries):
+def test_disconnect_repair_keeps_fine_spacing_out_of_the_gap(geometries, monkeypatch):
     geometry = geometries["three-element-euler"]
     assert ("main", "flap") in geometry.disconnect
     repaired = build_background(geometry)
+    split_only = build_background(_with(geometry, disconnect=()))
+    # The repair on its own: without the nodes on long background edges either.
+    monkeypatch.setattr(_background, "LIAISON_RATIO", math.inf)
     leaky = build_background(_with(geometry, disconnect=()))
+    monkeypatch.undo()
     assert repaired.repair_nodes > 0 and repaired.unrepaired == 0
-    assert leaky.repair_nodes == 0
+    assert leaky.repair_nodes == 0 and leaky.liaison_nodes == 0
     assert len(_illicit_centroids(repaired, geometry, "main", "flap")) == 0
     gap = _illicit_centroids(leaky, geometry, "main", "flap")
     assert len(gap) > 10
@@ -166,8 +171,12 @@ def test_disconnect_repair_keeps_fine_spacing_out_of_the_gap(geometries):
     h_leaky = leaky.spacing(gap).mean()
     h_repaired = repaired.spacing(gap).mean()
     assert h_repaired > 1.2 * h_leaky, (h_repaired, h_leaky)
+    # Nodes on the long edges alone keep some of it out (0.0154).
+    assert split_only.liaison_nodes > 0
+    assert split_only.spacing(gap).mean() > 1.1 * h_leaky
     mesh = mc.generate(geometry)
     assert mesh.info["repair_nodes"] == repaired.repair_nodes
+    assert mesh.info["liaison_nodes"] == repaired.liaison_nodes
 
 
 def test_progress_and_cancel(geometries):

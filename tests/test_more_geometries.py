@@ -270,3 +270,47 @@ def test_fronts_that_met_are_not_restarted(shared_dir):
         mesh = mc.generate(mc.load_geometry(shared_dir / "geometries" / f"{name}.json"))
         assert mesh.info["restarts"] == 0, name
 
+
+def test_a_concave_lower_surface_leaves_no_strip_of_fine_cells_under_it():
+    """NACA 6409's lower surface is concave. The background triangulation joined its leading and
+    trailing edges across the pocket under it, and ``h`` interpolated along that edge kept
+    their fine spacing all the way: a strip of cells of the trailing edge's size ran under the
+    whole lower surface (42,616 triangles; 26,676 since long background edges get a node in the
+    middle). Cells as far below the lower surface as above the upper one are now about the
+    same size; they were 10 times smaller."""
+    path = Path(__file__).parent / "data" / "geometries" / "naca6409-concave-lower.json"
+    document = json.loads(path.read_text())
+    document.pop("layers")
+    geometry = mc.load_geometry(document)
+    mesh = mc.generate(geometry)
+    assert_conforming(mesh, geometry)
+    foil = geometry.curve("aerofoil").points
+    leading = int(np.argmin(foil[:, 0]))
+    first_side = np.arange(len(foil)) <= leading
+    upper = first_side if foil[first_side, 1].mean() > foil[~first_side, 1].mean() else \
+        ~first_side
+    corners = mesh.points[mesh.triangles]
+    centroid = corners.mean(axis=1)
+    distance = np.hypot(centroid[:, None, 0] - foil[None, :, 0],
+                        centroid[:, None, 1] - foil[None, :, 1])
+    nearest, distance = distance.argmin(axis=1), distance.min(axis=1)
+    edge1, edge2 = corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
+    area = 0.5 * np.abs(edge1[:, 0] * edge2[:, 1] - edge1[:, 1] * edge2[:, 0])
+    band = (centroid[:, 0] > 0.3) & (centroid[:, 0] < 0.7) & (distance > 0.02) & \
+        (distance < 0.06)
+    above = np.median(area[band & upper[nearest]])
+    below = np.median(area[band & ~upper[nearest]])
+    assert 0.5 < above / below < 2.0, (above, below)
+    assert mesh.n_triangles < 32000
+
+
+def test_elements_of_a_high_lift_set_need_no_disconnect_to_keep_their_fine_spacing_home():
+    """Slat, main element and flap with no ``disconnect``: background edges between the
+    elements' fine leading and trailing edges carried their spacing across the gaps, 148,168
+    triangles against 27,658 with ``disconnect``; 37,888 now, as the long edges get nodes."""
+    path = Path(__file__).parent / "data" / "geometries" / "three-element-no-disconnect.json"
+    document = json.loads(path.read_text())
+    plain = mc.generate(mc.load_geometry(document))
+    separated = mc.generate(mc.load_geometry(
+        {**document, "disconnect": [["slat", "main"], ["main", "flap"]]}))
+    assert plain.n_triangles < 1.6 * separated.n_triangles

@@ -4,7 +4,9 @@ Algorithm page, pipeline steps 2 and 3: the constrained triangulation of the bou
 carries ``h`` (the mean length of a node's boundary faces), interpolated linearly inside each
 triangle. Where a background triangle joins two curves the user wants disconnected, the fine
 spacing of one would leak across the gap; background nodes at the largest ill-connecting
-circumcentres break those connections.
+circumcentres break those connections. Any background edge much longer than the spacing at
+both its ends (one that spans a concave pocket, or joins two bodies nobody disconnected) gets
+nodes along it the same way, so that fine spacing does not run along it either.
 """
 
 from __future__ import annotations
@@ -21,6 +23,11 @@ from ._spacing_cy import GRADIENT_LIMIT, SpacingField
 
 __all__ = ["Background", "boundary_spacing", "build_background", "limit_gradient"]
 
+#: A background edge longer than this many times the larger spacing of its ends gets a node at
+#: its middle (see :func:`_split_long_liaisons`).
+LIAISON_RATIO = 50.0
+#: ... at most this many in all.
+MAX_LIAISON_NODES = 2000
 #: Repair gives up after this many background nodes per disconnect pair (a safety net: the
 #: paper needed one node between main element and flap).
 MAX_REPAIR_NODES_PER_PAIR = 500
@@ -39,7 +46,9 @@ class Background:
     spacing : SpacingField
         ``h`` interpolated (walk location, linear or power law).
     repair_nodes : int
-        Background nodes added by the illicit-liaison repair.
+        Background nodes added by the illicit-liaison repair (``disconnect`` pairs).
+    liaison_nodes : int
+        Background nodes added in the middle of long edges (:func:`_split_long_liaisons`).
     unrepaired : int
         Illicit triangles left when the repair gave up (0 normally).
     mean_gradient : float
@@ -52,6 +61,7 @@ class Background:
     repair_nodes: int
     unrepaired: int
     mean_gradient: float
+    liaison_nodes: int = 0
 
     def estimated_triangles(self) -> float:
         """About how many triangles an isotropic mesh of this spacing has.
@@ -194,6 +204,47 @@ def _add_stretched_rim(tri: Triangulation, geometry: Geometry, graph: BoundaryGr
     return added
 
 
+def _split_long_liaisons(tri: Triangulation, h: list, gradient: float) -> int:
+    """Background nodes in the middle of edges much longer than the spacing at their ends.
+
+    Such an edge joins distant parts of the boundary that are both finely spaced (the leading
+    and trailing edge of an aerofoil across the pocket of a concave lower surface, the blades
+    of a cascade, two elements of a high-lift set without ``disconnect``). Interpolated along
+    it, ``h`` stays as fine as its ends all the way across: the fronts filled a strip of the
+    fluid with cells of the trailing edge's size (2-9 times the triangles). The node gets the
+    spacing an illicit liaison's repair node gets (algorithm page, step 3), never less than
+    the interpolated one; splitting repeats until no edge is that long.
+    """
+    added = 0
+    while added < MAX_LIAISON_NODES:
+        points = tri.points()
+        triangles = tri.triangles()
+        h_array = np.asarray(h)
+        edges = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]],
+                                triangles[:, [2, 0]]])
+        edges = np.unique(np.sort(edges, axis=1), axis=0)
+        length = np.hypot(*(points[edges[:, 1]] - points[edges[:, 0]]).T)
+        ends = h_array[edges]
+        long = np.flatnonzero(length > LIAISON_RATIO * ends.max(axis=1))
+        if long.size == 0:
+            break
+        # Longest first: splitting them shortens the others around them.
+        long = long[np.argsort(-length[long])][:max(1, MAX_LIAISON_NODES - added)]
+        field = SpacingField(tri, h_array)
+        middle = 0.5 * (points[edges[long, 0]] + points[edges[long, 1]])
+        h_new = np.maximum(field(middle),
+                           ends[long].min(axis=1) + 0.5 * gradient * 0.5 * length[long])
+        inserted = 0
+        for (x, y), value in zip(middle.tolist(), h_new.tolist()):
+            if tri.insert_point(x, y) >= 0:
+                h.append(value)
+                inserted += 1
+        added += inserted
+        if inserted == 0:
+            break
+    return added
+
+
 def build_background(geometry: Geometry, exponent: float = 1.0) -> Background:
     """Build the background mesh and its spacing field for ``geometry``.
 
@@ -258,7 +309,8 @@ def build_background(geometry: Geometry, exponent: float = 1.0) -> Background:
                     break
             if not inserted:
                 refused.add(tuple(sorted(corners)))
+    liaisons = _split_long_liaisons(tri, h, gradient)
     h_array = limit_gradient(tri.points(), tri.triangles(), np.asarray(h, dtype=np.float64),
                              keep=n_boundary)
     return Background(tri, h_array, SpacingField(tri, h_array, exponent), repair, unrepaired,
-                      gradient)
+                      gradient, liaisons)
