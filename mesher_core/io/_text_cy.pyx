@@ -120,30 +120,39 @@ def format_rows(list literals, const signed char[:] kinds, const Py_ssize_t[:] i
         lit_len[c] = len(encoded[c])
     cdef bytes result = PyBytes_FromStringAndSize(NULL, n_rows * (literal_bytes + width))
     cdef char* out = PyBytes_AS_STRING(result)
-    cdef double value
-    for row in range(n_rows):
-        for c in range(n_conv):
-            if lit_len[c]:
-                memcpy(out + pos, lit_ptr[c], lit_len[c])
-                pos += lit_len[c]
-            if kinds[c] == 0:
-                pos += _write_int(out + pos, ints[row, index[c]])
-            elif float_text is None:
-                pos += _write_repr(out + pos, floats[row, index[c]])
-            else:
-                while text_pos < text_end and _separator(float_text[text_pos]):
-                    text_pos += 1
-                token = text_pos
-                while text_pos < text_end and not _separator(float_text[text_pos]):
-                    text_pos += 1
-                if text_pos == token or text_pos - token > FLOAT_WIDTH:
-                    raise ValueError("float_text does not hold one number per float value")
-                if float_text[token] == 110:  # 'n': null, a value JSON cannot hold
-                    pos += _write_repr(out + pos, floats[row, index[c]])
+    cdef bint bad_text = False, has_text = float_text is not None
+    # Without the GIL: a job process writes its durable files from another thread meanwhile.
+    with nogil:
+        for row in range(n_rows):
+            for c in range(n_conv):
+                if lit_len[c]:
+                    memcpy(out + pos, lit_ptr[c], lit_len[c])
+                    pos += lit_len[c]
+                if kinds[c] == 0:
+                    pos += _write_int(out + pos, ints[row, index[c]])
+                elif not has_text:
+                    with gil:
+                        pos += _write_repr(out + pos, floats[row, index[c]])
                 else:
-                    memcpy(out + pos, &float_text[token], text_pos - token)
-                    pos += text_pos - token
-        if lit_len[n_conv]:
-            memcpy(out + pos, lit_ptr[n_conv], lit_len[n_conv])
-            pos += lit_len[n_conv]
+                    while text_pos < text_end and _separator(float_text[text_pos]):
+                        text_pos += 1
+                    token = text_pos
+                    while text_pos < text_end and not _separator(float_text[text_pos]):
+                        text_pos += 1
+                    if text_pos == token or text_pos - token > FLOAT_WIDTH:
+                        bad_text = True
+                        break
+                    if float_text[token] == 110:  # 'n': null, a value JSON cannot hold
+                        with gil:
+                            pos += _write_repr(out + pos, floats[row, index[c]])
+                    else:
+                        memcpy(out + pos, &float_text[token], text_pos - token)
+                        pos += text_pos - token
+            if bad_text:
+                break
+            if lit_len[n_conv]:
+                memcpy(out + pos, lit_ptr[n_conv], lit_len[n_conv])
+                pos += lit_len[n_conv]
+    if bad_text:
+        raise ValueError("float_text does not hold one number per float value")
     return result[:pos]
