@@ -216,32 +216,33 @@ def _split_long_liaisons(tri: Triangulation, h: list, gradient: float) -> int:
     the interpolated one; splitting repeats until no edge is that long.
     """
     added = 0
+    refused: set[tuple[int, int]] = set()  # on a boundary face: never split
     while added < MAX_LIAISON_NODES:
         points = tri.points()
         triangles = tri.triangles()
         h_array = np.asarray(h)
         edges = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]],
                                 triangles[:, [2, 0]]])
-        edges = np.unique(np.sort(edges, axis=1), axis=0)
+        edges = edges[edges[:, 0] < edges[:, 1]]  # an interior edge once (a face maybe not)
         length = np.hypot(*(points[edges[:, 1]] - points[edges[:, 0]]).T)
         ends = h_array[edges]
         long = np.flatnonzero(length > LIAISON_RATIO * ends.max(axis=1))
+        long = np.array([k for k in long.tolist() if tuple(edges[k]) not in refused],
+                        dtype=np.int64)
         if long.size == 0:
             break
         # Longest first: splitting them shortens the others around them.
-        long = long[np.argsort(-length[long])][:max(1, MAX_LIAISON_NODES - added)]
+        long = long[np.argsort(-length[long])][:MAX_LIAISON_NODES - added]
         field = SpacingField(tri, h_array)
         middle = 0.5 * (points[edges[long, 0]] + points[edges[long, 1]])
         h_new = np.maximum(field(middle),
                            ends[long].min(axis=1) + 0.5 * gradient * 0.5 * length[long])
-        inserted = 0
-        for (x, y), value in zip(middle.tolist(), h_new.tolist()):
+        for k, (x, y), value in zip(long.tolist(), middle.tolist(), h_new.tolist()):
             if tri.insert_point(x, y) >= 0:
                 h.append(value)
-                inserted += 1
-        added += inserted
-        if inserted == 0:
-            break
+                added += 1
+            else:
+                refused.add(tuple(edges[k]))
     return added
 
 
