@@ -13,7 +13,8 @@ from ._geometry import Geometry
 from ._initial import initial_triangulation
 from ._mesh import Mesh
 from .background import build_background
-from .frontal import CLOSE_ANGLE, MAX_CLOSING_ROWS, FrontalRows, relieve_obtuse_cells
+from .frontal import (CLOSE_ANGLE, MAX_CLOSING_ROWS, FrontalRows, relieve_obtuse_cells,
+                      remove_spikes)
 from .wedges import build_wedges
 
 __all__ = ["frod_mesh", "MAX_ROWS", "MAX_RESTARTS"]
@@ -183,6 +184,7 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
         close()
         lap("closing rows")
     relieved = relieve_obtuse_cells(tri, rows.obtuse_triangles(), n_before_rows, CLOSE_ANGLE)
+    spikes = remove_spikes(tri, graph.points.shape[0])
     lap("relief")
     smoothed = smooth_isotropic_nodes(tri, n_before_rows, smoothing_sweeps)
     if smoothing_sweeps:
@@ -209,7 +211,7 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
               "splits": rows.splits, "insert_failures": rows.failed,
               "closing_rows": rows.closing_rows, "restarts": restarts,
               "smoothing_moves": smoothed,
-              "relief_moves": relieved,
+              "relief_moves": relieved, "spikes_removed": spikes,
               "repair_nodes": background.repair_nodes,
               "liaison_nodes": background.liaison_nodes,
               "unrepaired_liaisons": background.unrepaired,

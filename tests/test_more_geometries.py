@@ -189,6 +189,10 @@ SWEEP_CASES = {
     "flap-gap-0.001-ns": (145.0, 0.0),
     # slat, main and flap with gaps of 0.002: the same, 157.4 -> 137.7
     "three-element-gap-0.002-ns": (140.0, 0.0),
+    # a flap 0.005 under the main element: a reopened outermost wedge node flipped to the
+    # flap's layer across the slot and stood inside a triangle of three nodes (146.9); such
+    # spikes are removed, 136.4
+    "flap-slot-0.005-ns": (140.0, 0.0),
     # a 24-face cylinder with layers 0.15 thick: fronts stalled after one row (468 triangles,
     # the initial needles out to the far field, isotropic min angle 0.66)
     "coarse-cylinder-ns": (130.0, 1.0),
@@ -314,3 +318,21 @@ def test_elements_of_a_high_lift_set_need_no_disconnect_to_keep_their_fine_spaci
     separated = mc.generate(mc.load_geometry(
         {**document, "disconnect": [["slat", "main"], ["main", "flap"]]}))
     assert plain.n_triangles < 1.6 * separated.n_triangles
+
+
+def test_a_node_joined_to_only_three_others_is_removed_when_that_is_better():
+    from mesher_core.frontal import remove_spikes
+    from mesher_core.kernel._cdt_cy import Triangulation
+
+    tri = Triangulation()
+    # an equilateral triangle with a node near one corner (cells up to ~170 degrees there),
+    # and one with a node at its centroid (three 120-degree corners): both go, each leaving a
+    # 60-degree triangle
+    corners = [[0.0, 0.0], [1.0, 0.0], [0.5, math.sqrt(0.75)]]
+    tri.insert_points(corners + [[0.02, 0.015]])
+    assert remove_spikes(tri, first_free=3) == 1
+    assert tri.triangles().shape == (1, 3)
+    tri = Triangulation()
+    tri.insert_points(corners + [[0.5, math.sqrt(0.75) / 3]])
+    assert remove_spikes(tri, first_free=4) == 0  # a boundary node (below first_free) stays
+    assert remove_spikes(tri, first_free=3) == 1

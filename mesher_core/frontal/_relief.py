@@ -131,3 +131,33 @@ def _move_to_best(tri, points: np.ndarray, v: int, a: int, b: int, limit: float)
         points[v] = best_at
         return best
     return None
+
+
+def remove_spikes(tri, first_free: int) -> int:
+    """Remove the interior nodes joined to only three others; returns how many.
+
+    Such a node sits inside the triangle of its neighbours, and one of its three cells has a
+    corner of at least 120 degrees there. One is left where the layer's outermost wedges,
+    reopened at the end, flip across a narrow gap to the layer on the other side (146.9
+    degrees in a 0.005 slot between a main element and its flap). It goes only where the
+    triangle it leaves is better than the worst of its cells, and only where the kernel may
+    remove it (an unconstrained node whose cells are not protected). ``first_free``: vertex
+    ids below it (boundary nodes) stay.
+    """
+    triangles = tri.triangles()
+    degree = np.bincount(triangles.ravel(), minlength=tri.n_vertices)
+    candidates = np.flatnonzero(degree == 3)
+    candidates = candidates[candidates >= first_free]
+    if not len(candidates):
+        return 0
+    points = tri.points()
+    removed = 0
+    for v in candidates.tolist():
+        ring = tri.vertex_neighbours(v)
+        if len(ring) != 3 or (ring < 0).any():
+            continue
+        star = _angles(points, _fan(tri, v)).max()
+        left = _angles(points, ring[None, :]).max()
+        if left < star and tri.remove_point(v):
+            removed += 1
+    return removed
