@@ -184,13 +184,18 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
         close()
         lap("closing rows")
     relieved = relieve_obtuse_cells(tri, rows.obtuse_triangles(), n_before_rows, CLOSE_ANGLE)
-    spikes = remove_spikes(tri, graph.points.shape[0])
     lap("relief")
     smoothed = smooth_isotropic_nodes(tri, n_before_rows, smoothing_sweeps)
     if smoothing_sweeps:
         lap("smoothing")
     slots = tri.triangle_ids()
     triangles = tri.slot_vertices(slots)
+    # Spikes come from the reopened seam (an isotropic mesh had none in a sweep of 59
+    # geometries), and counting every node's cells costs 1 % of a large mesh's time.
+    spikes = remove_spikes(tri, triangles, graph.points.shape[0]) if wedges is not None else 0
+    if spikes:
+        slots = tri.triangle_ids()
+        triangles = tri.slot_vertices(slots)
     protected = (tri.flags(slots) & 2).astype(np.int8)
     if wedges is not None:
         layer = _layer_labels(slots, triangles, protected, wedges, outermost_corners)

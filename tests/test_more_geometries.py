@@ -330,9 +330,9 @@ def test_a_node_joined_to_only_three_others_is_removed_when_that_is_better():
     # 60-degree triangle
     corners = [[0.0, 0.0], [1.0, 0.0], [0.5, math.sqrt(0.75)]]
     tri.insert_points(corners + [[0.02, 0.015]])
-    assert remove_spikes(tri, first_free=3) == 1
+    assert remove_spikes(tri, tri.triangles(), first_free=3) == 1
     assert tri.triangles().shape == (1, 3)
     tri = Triangulation()
     tri.insert_points(corners + [[0.5, math.sqrt(0.75) / 3]])
-    assert remove_spikes(tri, first_free=4) == 0  # a boundary node (below first_free) stays
-    assert remove_spikes(tri, first_free=3) == 1
+    assert remove_spikes(tri, tri.triangles(), first_free=4) == 0  # below first_free: stays
+    assert remove_spikes(tri, tri.triangles(), first_free=3) == 1

@@ -24,9 +24,12 @@ from ._spacing_cy import GRADIENT_LIMIT, SpacingField
 __all__ = ["Background", "boundary_spacing", "build_background", "limit_gradient"]
 
 #: A background edge longer than this many times the larger spacing of its ends gets a node at
-#: its middle (see :func:`_split_long_liaisons`).
+#: its middle (see :func:`_split_long_liaisons`) ...
 LIAISON_RATIO = 50.0
-#: ... at most this many in all.
+#: ... where the spacing a disconnect repair node would get is this many times the interpolated
+#: one or more ...
+LIAISON_GAIN = 1.5
+#: ... and at most this many in all.
 MAX_LIAISON_NODES = 2000
 #: Repair gives up after this many background nodes per disconnect pair (a safety net: the
 #: paper needed one node between main element and flap).
@@ -212,8 +215,9 @@ def _split_long_liaisons(tri: Triangulation, h: list, gradient: float) -> int:
     of a cascade, two elements of a high-lift set without ``disconnect``). Interpolated along
     it, ``h`` stays as fine as its ends all the way across: the fronts filled a strip of the
     fluid with cells of the trailing edge's size (2-9 times the triangles). The node gets the
-    spacing an illicit liaison's repair node gets (algorithm page, step 3), never less than
-    the interpolated one; splitting repeats until no edge is that long.
+    spacing an illicit liaison's repair node gets (algorithm page, step 3), and is only added
+    where that is well above the interpolated spacing; splitting repeats until no such edge
+    is left.
     """
     added = 0
     refused: set[tuple[int, int]] = set()  # on a boundary face: never split
@@ -231,13 +235,19 @@ def _split_long_liaisons(tri: Triangulation, h: list, gradient: float) -> int:
                         dtype=np.int64)
         if long.size == 0:
             break
-        # Longest first: splitting them shortens the others around them.
-        long = long[np.argsort(-length[long])][:MAX_LIAISON_NODES - added]
-        field = SpacingField(tri, h_array)
         middle = 0.5 * (points[edges[long, 0]] + points[edges[long, 1]])
-        h_new = np.maximum(field(middle),
-                           ends[long].min(axis=1) + 0.5 * gradient * 0.5 * length[long])
-        for k, (x, y), value in zip(long.tolist(), middle.tolist(), h_new.tolist()):
+        grown = ends[long].min(axis=1) + 0.5 * gradient * 0.5 * length[long]
+        interpolated = SpacingField(tri, h_array)(middle)
+        # Only where the field is much finer there than the repair's value: elsewhere (a body
+        # joined to a finely spaced far field 50 spacings away) a node would change nothing.
+        coarser = grown > LIAISON_GAIN * interpolated
+        if not coarser.any():
+            break
+        long, middle, h_new = long[coarser], middle[coarser], grown[coarser]
+        # Longest first: splitting them shortens the others around them.
+        order = np.argsort(-length[long])[:MAX_LIAISON_NODES - added]
+        for k, (x, y), value in zip(long[order].tolist(), middle[order].tolist(),
+                                    h_new[order].tolist()):
             if tri.insert_point(x, y) >= 0:
                 h.append(value)
                 added += 1

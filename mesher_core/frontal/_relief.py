@@ -133,7 +133,7 @@ def _move_to_best(tri, points: np.ndarray, v: int, a: int, b: int, limit: float)
     return None
 
 
-def remove_spikes(tri, first_free: int) -> int:
+def remove_spikes(tri, triangles: np.ndarray, first_free: int) -> int:
     """Remove the interior nodes joined to only three others; returns how many.
 
     Such a node sits inside the triangle of its neighbours, and one of its three cells has a
@@ -141,10 +141,10 @@ def remove_spikes(tri, first_free: int) -> int:
     reopened at the end, flip across a narrow gap to the layer on the other side (146.9
     degrees in a 0.005 slot between a main element and its flap). It goes only where the
     triangle it leaves is better than the worst of its cells, and only where the kernel may
-    remove it (an unconstrained node whose cells are not protected). ``first_free``: vertex
-    ids below it (boundary nodes) stay.
+    remove it (an unconstrained node whose cells are not protected). ``triangles``: the
+    triangulation's cells as vertex triples (what the mesh is made of); ``first_free``:
+    vertex ids below it (boundary nodes) stay.
     """
-    triangles = tri.triangles()
     degree = np.bincount(triangles.ravel(), minlength=tri.n_vertices)
     candidates = np.flatnonzero(degree == 3)
     candidates = candidates[candidates >= first_free]
