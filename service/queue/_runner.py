@@ -41,7 +41,8 @@ _log = logging.getLogger("service.job")
 _EXIT_ORPHANED = 75
 
 
-def run_mesh_job(geometry_doc: dict | mesher_core.Geometry, engine: str, progress_cb: ProgressCallback | None,
+def run_mesh_job(geometry_doc: dict | mesher_core.Geometry, engine: str,
+                 progress_cb: ProgressCallback | None,
                  should_cancel: Callable[[], bool] | None, *, max_triangles: int | None = None,
                  generate: GenerateFunction | None = None) -> tuple[Mesh, dict]:
     """Mesh one geometry document.
