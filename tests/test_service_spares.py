@@ -109,7 +109,9 @@ mesh, _ = run_mesh_job(document, "frod", None, None)
 pack_mesh(mesh)
 for fmt in mesher_core.FORMATS:
     mesher_core.write_mesh(mesh, io.BytesIO(), fmt)
-print(json.dumps({"triangles": mesh.n_triangles, "new": sorted(set(sys.modules) - before)}))
+import gc
+print(json.dumps({"triangles": mesh.n_triangles, "new": sorted(set(sys.modules) - before),
+                  "frozen": gc.get_freeze_count()}))
 """
     result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                             timeout=120)
@@ -117,3 +119,5 @@ print(json.dumps({"triangles": mesh.n_triangles, "new": sorted(set(sys.modules) 
     report = json.loads(result.stdout.strip().splitlines()[-1])
     assert report["triangles"] > 20
     assert report["new"] == []
+    # The mesher's and NumPy's objects are frozen: a job's collections leave their pages shared.
+    assert report["frozen"] > 10_000

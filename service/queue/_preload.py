@@ -11,6 +11,7 @@ for a job whose meshing takes 10 ms). The writers' share is NumPy's masked-array
 
 from __future__ import annotations
 
+import gc
 import io
 import logging
 
@@ -47,3 +48,9 @@ def warm_mesher(engines: tuple[str, ...] = ("frod", "triangle")) -> None:
 
 
 warm_mesher()
+
+# Everything above now lives in the permanent generation: a job process's garbage collections
+# never visit (and so never copy) the pages of the objects it inherits. Measured in a fork
+# server's child up to its target (100 children, a test script as the main module): 1,620 page
+# faults and 7.5 ms of CPU before, 1,120 and 6.1 ms frozen.
+gc.freeze()
