@@ -219,6 +219,7 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
               "relief_moves": relieved, "spikes_removed": spikes,
               "repair_nodes": background.repair_nodes,
               "liaison_nodes": background.liaison_nodes,
+              "face_nodes": background.face_nodes,
               "unrepaired_liaisons": background.unrepaired,
               "stage_seconds": stage_seconds,
               **({} if wedges is None else {

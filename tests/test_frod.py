@@ -157,12 +157,13 @@ def test_disconnect_repair_keeps_fine_spacing_out_of_the_gap(geometries, monkeyp
     assert ("main", "flap") in geometry.disconnect
     repaired = build_background(geometry)
     split_only = build_background(_with(geometry, disconnect=()))
-    # The repair on its own: without the nodes on long background edges either.
+    # The repair on its own: without the nodes on long background edges or off wall faces.
     monkeypatch.setattr(_background, "LIAISON_RATIO", math.inf)
+    monkeypatch.setattr(_background, "FACE_SHARE", 0.0)
     leaky = build_background(_with(geometry, disconnect=()))
     monkeypatch.undo()
     assert repaired.repair_nodes > 0 and repaired.unrepaired == 0
-    assert leaky.repair_nodes == 0 and leaky.liaison_nodes == 0
+    assert leaky.repair_nodes == 0 and leaky.liaison_nodes == 0 and leaky.face_nodes == 0
     assert len(_illicit_centroids(repaired, geometry, "main", "flap")) == 0
     gap = _illicit_centroids(leaky, geometry, "main", "flap")
     assert len(gap) > 10

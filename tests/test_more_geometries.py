@@ -193,6 +193,11 @@ SWEEP_CASES = {
     # flap's layer across the slot and stood inside a triangle of three nodes (146.9); such
     # spikes are removed, 136.4
     "flap-slot-0.005-ns": (140.0, 0.0),
+    # an RAE 2822-like supercritical aerofoil without layers: the background's slivers fanning
+    # out from the sharp trailing edge carried its spacing (faces of 1.6e-5) along the concave
+    # lower surface, and the cells on its faces (1e-4), 4 times finer, came out at 139.0
+    # degrees; a node off each such face now carries the face's length: 119.5
+    "rae2822-like-sharp-te": (125.0, 10.0),
     # a 24-face cylinder with layers 0.15 thick: fronts stalled after one row (468 triangles,
     # the initial needles out to the far field, isotropic min angle 0.66)
     "coarse-cylinder-ns": (130.0, 1.0),

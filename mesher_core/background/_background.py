@@ -6,7 +6,9 @@ triangle. Where a background triangle joins two curves the user wants disconnect
 spacing of one would leak across the gap; background nodes at the largest ill-connecting
 circumcentres break those connections. Any background edge much longer than the spacing at
 both its ends (one that spans a concave pocket, or joins two bodies nobody disconnected) gets
-nodes along it the same way, so that fine spacing does not run along it either.
+nodes along it the same way, so that fine spacing does not run along it either, and a wall
+face beside which the interpolated spacing falls far below the face's own length gets a node
+off it that carries that length.
 """
 
 from __future__ import annotations
@@ -52,6 +54,8 @@ class Background:
         Background nodes added by the illicit-liaison repair (``disconnect`` pairs).
     liaison_nodes : int
         Background nodes added in the middle of long edges (:func:`_split_long_liaisons`).
+    face_nodes : int
+        Background nodes added off wall faces (:func:`_honour_faces`).
     unrepaired : int
         Illicit triangles left when the repair gave up (0 normally).
     mean_gradient : float
@@ -65,6 +69,7 @@ class Background:
     unrepaired: int
     mean_gradient: float
     liaison_nodes: int = 0
+    face_nodes: int = 0
 
     def estimated_triangles(self) -> float:
         """About how many triangles an isotropic mesh of this spacing has.
@@ -256,6 +261,63 @@ def _split_long_liaisons(tri: Triangulation, h: list, gradient: float) -> int:
     return added
 
 
+#: Off each boundary face, at the apex height of an equilateral cell on it ...
+FACE_APEX = 0.87
+#: ... the spacing may not be below this share of the face's length: else a node goes there.
+FACE_SHARE = 0.5
+
+
+def _honour_faces(tri: Triangulation, graph: BoundaryGraph, kinds: np.ndarray,
+                  h: list) -> int:
+    """Background nodes off the wall faces whose neighbourhood interpolates a much finer spacing.
+
+    A trailing edge's background triangles fan out from its node over the faces beside it
+    (slivers, where a cambered aerofoil's lower surface is concave): inside them ``h`` falls
+    from the faces' length to the trailing edge's within a fraction of a face, and the cells on
+    those faces, 4 times finer than the faces, came out at 125-139 degrees. A node at the apex
+    of an equilateral cell on such a face (no further than half way to the triangle's third
+    corner, so that it never jumps a narrow gap) carries the face's length. Only walls: a far
+    field's or an inlet's long faces may well have finer cells beside them.
+    """
+    points = tri.points()
+    triangles = tri.triangles()
+    on_wall = np.flatnonzero(kinds[graph.segment_curve] == "wall")
+    if not len(on_wall) or not len(triangles):
+        return 0
+    seg = graph.segments[on_wall]
+    # The fluid side of each face: the third corner of the background triangle(s) on it.
+    n = np.int64(len(points))
+    edges = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    third = np.concatenate([triangles[:, 2], triangles[:, 0], triangles[:, 1]])
+    keys = np.minimum(edges[:, 0], edges[:, 1]) * n + np.maximum(edges[:, 0], edges[:, 1])
+    order = np.argsort(keys)
+    keys, third = keys[order], third[order]
+    wanted = np.minimum(seg[:, 0], seg[:, 1]) * n + np.maximum(seg[:, 0], seg[:, 1])
+    first, last = np.searchsorted(keys, wanted, "left"), np.searchsorted(keys, wanted, "right")
+    face = np.flatnonzero(last > first)   # a wall has the fluid on one side
+    corner = third[first[face]]
+    a, b = points[seg[face, 0]], points[seg[face, 1]]
+    d = b - a
+    length = np.hypot(d[:, 0], d[:, 1])
+    normal = np.column_stack([-d[:, 1], d[:, 0]]) / length[:, None]
+    middle = 0.5 * (a + b)
+    offset = np.einsum("ij,ij->i", points[corner] - middle, normal)
+    keep = offset != 0
+    # within the face's own triangle: the node must not jump a narrow gap
+    height = np.minimum(FACE_APEX * length, 0.5 * np.abs(offset))
+    targets = (middle + (np.sign(offset) * height)[:, None] * normal)[keep]
+    values = length[keep]
+    if not len(targets):
+        return 0
+    finer = SpacingField(tri, np.asarray(h))(targets) < FACE_SHARE * values
+    added = 0
+    for (x, y), value in zip(targets[finer].tolist(), values[finer].tolist()):
+        if tri.insert_point(x, y) >= 0:
+            h.append(value)
+            added += 1
+    return added
+
+
 def build_background(geometry: Geometry, exponent: float = 1.0) -> Background:
     """Build the background mesh and its spacing field for ``geometry``.
 
@@ -321,7 +383,8 @@ def build_background(geometry: Geometry, exponent: float = 1.0) -> Background:
             if not inserted:
                 refused.add(tuple(sorted(corners)))
     liaisons = _split_long_liaisons(tri, h, gradient)
+    faces = _honour_faces(tri, graph, np.array([c.kind for c in geometry.curves]), h)
     h_array = limit_gradient(tri.points(), tri.triangles(), np.asarray(h, dtype=np.float64),
                              keep=n_boundary)
     return Background(tri, h_array, SpacingField(tri, h_array, exponent), repair, unrepaired,
-                      gradient, liaisons)
+                      gradient, liaisons, faces)
