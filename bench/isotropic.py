@@ -366,7 +366,8 @@ def print_comparison(name: str, frod: Run, tri: Run, tuning: Tuning, tolerance: 
     q_frod = mesher_core.quality(frod.mesh, tolerance)
     q_tri = mesher_core.quality(tri.mesh, tolerance)
     print(f"\n== {name} (a = {tolerance}) ==")
-    print(f"Triangle options: {tuning.options}Y ({tuning.note})")
+    # the baseline engine completes the switches to YY: no Steiner point on any curve
+    print(f"Triangle options: {tuning.options}YY ({tuning.note})")
     print(f"{'':<22}{'FroD':>14}{'Triangle':>14}{'bare Triangle':>15}")
     print(f"{'triangles':<22}{nf:>14,}{nt:>14,}{nt:>15,}")
     print(f"{'seconds':<22}{frod.seconds:>14.4f}{tri.seconds:>14.4f}{tri.stages['bare']:>15.4f}")

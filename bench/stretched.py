@@ -258,7 +258,8 @@ def print_case(name: str, geometry: mesher_core.Geometry, frod: Run, tri: Run, t
     f, t = figures(frod.mesh, tolerance), figures(tri.mesh, tolerance)
     law = frod.mesh.info["layers"]
     print(f"\n== {name} (a = {tolerance}) ==")
-    print(f"Triangle options: {tuning.options}Y ({tuning.note})")
+    # the baseline engine completes the switches to YY: no Steiner point on any curve
+    print(f"Triangle options: {tuning.options}YY ({tuning.note})")
     print(f"FroD layer law ({law['law']}): K = {law['K']}, q = {law['q']:.4f}, first height "
           f"{law['first_height']:.3e} (H = {law['longest_wall_face']:.3e}); built "
           f"{law['rows']} wedge rows, {law['nodes']:,} nodes; strings: {law['strings']}")
