@@ -99,6 +99,20 @@ def boundary_spacing(graph: BoundaryGraph) -> np.ndarray:
     return total / np.maximum(count, 1)
 
 
+def _triangle_edges(triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every triangle's three edges (an interior edge twice, once each way) as ``(3T, 2)``
+    vertex pairs, and the triangle's corner opposite each."""
+    edges = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    opposite = np.concatenate([triangles[:, 2], triangles[:, 0], triangles[:, 1]])
+    return edges, opposite
+
+
+def _repair_spacing(h_min, radius, gradient: float):
+    """The spacing of a repair node (algorithm page, step 3): the finest spacing it separates,
+    grown by half the mean gradient over ``radius``."""
+    return h_min + 0.5 * gradient * radius
+
+
 def _circumcircles(points: np.ndarray, triangles: np.ndarray):
     a, b, c = (points[triangles[:, k]] for k in range(3))
     bx, by = (b - a).T
@@ -159,7 +173,7 @@ def limit_gradient(points: np.ndarray, triangles: np.ndarray, h: np.ndarray,
     h = given.copy()
     if not np.isfinite(limit) or len(triangles) == 0:
         return h
-    edges = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    edges, _ = _triangle_edges(triangles)
     length = np.hypot(*(points[edges[:, 1]] - points[edges[:, 0]]).T)
     for _ in range(len(h)):
         before = h.copy()
@@ -230,8 +244,7 @@ def _split_long_liaisons(tri: Triangulation, h: list, gradient: float) -> int:
         points = tri.points()
         triangles = tri.triangles()
         h_array = np.asarray(h)
-        edges = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]],
-                                triangles[:, [2, 0]]])
+        edges, _ = _triangle_edges(triangles)
         edges = edges[edges[:, 0] < edges[:, 1]]  # an interior edge once (a face maybe not)
         length = np.hypot(*(points[edges[:, 1]] - points[edges[:, 0]]).T)
         ends = h_array[edges]
@@ -241,7 +254,7 @@ def _split_long_liaisons(tri: Triangulation, h: list, gradient: float) -> int:
         if long.size == 0:
             break
         middle = 0.5 * (points[edges[long, 0]] + points[edges[long, 1]])
-        grown = ends[long].min(axis=1) + 0.5 * gradient * 0.5 * length[long]
+        grown = _repair_spacing(ends[long].min(axis=1), 0.5 * length[long], gradient)
         interpolated = SpacingField(tri, h_array)(middle)
         # Only where the field is much finer there than the repair's value: elsewhere (a body
         # joined to a finely spaced far field 50 spacings away) a node would change nothing.
@@ -287,8 +300,7 @@ def _honour_faces(tri: Triangulation, graph: BoundaryGraph, kinds: np.ndarray,
     seg = graph.segments[on_wall]
     # The fluid side of each face: the third corner of the background triangle(s) on it.
     n = np.int64(len(points))
-    edges = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
-    third = np.concatenate([triangles[:, 2], triangles[:, 0], triangles[:, 1]])
+    edges, third = _triangle_edges(triangles)
     keys = np.minimum(edges[:, 0], edges[:, 1]) * n + np.maximum(edges[:, 0], edges[:, 1])
     order = np.argsort(keys)
     keys, third = keys[order], third[order]
@@ -370,8 +382,8 @@ def build_background(geometry: Geometry, exponent: float = 1.0) -> Background:
                 if not (np.isfinite(x) and np.isfinite(y)):
                     continue
                 h_interp = float(field([[x, y]])[0])
-                h_new = max(min(h[c] for c in corners) + 0.5 * gradient * max(radius[k], 0.0),
-                            h_interp)
+                h_new = max(_repair_spacing(min(h[c] for c in corners), max(radius[k], 0.0),
+                                            gradient), h_interp)
                 if not (np.isfinite(h_new) and h_new > 0):
                     continue
                 v = tri.insert_point(float(x), float(y))
