@@ -18,6 +18,7 @@ import sys
 import threading
 import time
 import traceback
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any, Callable
 
@@ -228,8 +229,8 @@ def job_process_main(job_dir: str, engine: str, max_triangles: int | None,
         Address-space limit of the process in MiB (0: none).
     """
     logging.basicConfig(stream=sys.stderr, level=logging.INFO)
-    _run_job(job_dir, engine, max_triangles, test_hook, control, reports, ready_formats,
-             memory_mb)
+    _run_job(job_dir, engine, max_triangles, test_hook, _SupervisorLink(control), reports,
+             ready_formats, memory_mb)
 
 
 def spare_process_main(control: Any, reports: Any) -> None:
@@ -336,11 +337,10 @@ def warm_up_idle(job_arrived: Callable[[], bool]) -> bool:
 
 
 def _run_job(job_dir: str, engine: str, max_triangles: int | None, test_hook: str | None,
-             control: Any, reports: Any, ready_formats: tuple[str, ...],
+             supervisor: _SupervisorLink, reports: Any, ready_formats: tuple[str, ...],
              memory_mb: int, geometry: bytes | None = None,
              validated: mesher_core.Geometry | None = None) -> None:
     limit_memory(memory_mb)
-    supervisor = control if isinstance(control, _SupervisorLink) else _SupervisorLink(control)
     throttle = _Throttle(0.1)
 
     def send_progress(progress: Progress) -> None:
@@ -384,22 +384,17 @@ def _store_results(folder: Path, files: dict[str, bytes],
     The durable files are written by a thread while this one formats the ready formats: an
     fsync waits for the disk without the GIL, so the wait and the formatting overlap.
     """
-    records: dict[str, Any] = {}
+    def write_durable() -> dict[str, Any]:
+        records = {}
+        for name, data in files.items():
+            file_name = f"{name}.npz"
+            checksum = write_atomically(folder / file_name, data)
+            records[name] = {"file": file_name, "sha256": checksum, "bytes": len(data)}
+        return records
+
     derived: dict[str, Any] = {}
-    durable_error: list[BaseException] = []
-
-    def write_durable() -> None:
-        try:
-            for name, data in files.items():
-                file_name = f"{name}.npz"
-                checksum = write_atomically(folder / file_name, data)
-                records[name] = {"file": file_name, "sha256": checksum, "bytes": len(data)}
-        except BaseException as exc:  # noqa: BLE001 - raised again in the caller's thread
-            durable_error.append(exc)
-
-    writer = threading.Thread(target=write_durable, name="frod-job-store")
-    writer.start()
-    try:
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="frod-job-store") as pool:
+        durable = pool.submit(write_durable)
         if ready_formats:
             if mesh is None:
                 mesh = unpack_mesh(files["mesh"])
@@ -413,8 +408,4 @@ def _store_results(folder: Path, files: dict[str, bytes],
                 derived[f"format:{fmt}"] = {"file": file_name, "bytes": len(data),
                                             "sha256": write_atomically(folder / file_name, data,
                                                                        durable=False)}
-    finally:
-        writer.join()
-    if durable_error:
-        raise durable_error[0]
-    return {**records, **derived}
+        return {**durable.result(), **derived}  # raises what the durable write raised
