@@ -895,6 +895,53 @@ def test_interior_grid_vertices_are_removed_to_a_delaunay_triangulation(side: in
         assert_locally_delaunay(ExactPoints(tr.points()), tr.triangles())
 
 
+def _reference_star_excess(tr: Triangulation, v: int, vertices: list[int],
+                           limit: float) -> tuple[float, float]:
+    """What ``star_excess`` must return, from the triangle list (slow, plain NumPy)."""
+    points, cells = tr.points(), tr.triangles(include_outside=True)
+
+    def fan(u: int) -> np.ndarray:
+        ring = tr.vertex_neighbours(u)
+        if len(ring) < 3 or (ring < 0).any():
+            return np.empty((0, 3), dtype=np.int64)   # on the hull: no closed fan
+        return cells[(cells == u).any(axis=1)]
+
+    def corner_angles(tris: np.ndarray) -> np.ndarray:
+        p = points[tris]
+        out = []
+        for k in range(3):
+            u, w = p[:, (k + 1) % 3] - p[:, k], p[:, (k + 2) % 3] - p[:, k]
+            cos = (u * w).sum(1) / np.sqrt((u * u).sum(1) * (w * w).sum(1))
+            out.append(np.degrees(np.arccos(np.clip(cos, -1, 1))))
+        return np.column_stack(out)
+
+    region = [f for f in map(fan, vertices) if len(f)]
+    star = fan(v)
+    if not region or not len(star):
+        return math.inf, 0.0
+    unique = np.unique(np.sort(np.concatenate(region), axis=1), axis=0)
+    excess = np.maximum(corner_angles(unique).max(axis=1) - limit, 0.0)
+    return float((excess ** 2).sum()), float(corner_angles(star).min())
+
+
+@KERNEL_SETTINGS
+@given(seed=seeds, limit=st.floats(60.0, 150.0))
+def test_star_excess_matches_the_cells_around_the_vertices(seed: int, limit: float) -> None:
+    """The relief's judge of a node move (``frontal._relief``) is computed in the kernel: the
+    cells around a vertex set, each once, hull vertices contributing none."""
+    rng = np.random.default_rng(seed)
+    tr, ids = triangulate(rng.random((40, 2)))
+    for v in rng.choice(ids, 8).tolist():
+        region = [v, *tr.vertex_neighbours(v).tolist()]
+        region = [u for u in region if u >= 0]
+        got = tr.star_excess(v, region, limit)
+        want = _reference_star_excess(tr, v, region, limit)
+        if math.isinf(want[0]):
+            assert got == (math.inf, 0.0)
+        else:
+            assert got == pytest.approx(want, rel=1e-9, abs=1e-9)
+
+
 def test_segments_to_vertices_outside_the_triangulation_are_refused() -> None:
     """Found by the CDT fuzzer: a segment to a removed vertex (or to a duplicate point's slot)
     crashed the kernel (its incident triangle is -1)."""

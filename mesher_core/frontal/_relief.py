@@ -42,24 +42,17 @@ def _angles(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
     return angles
 
 
-def _judge(tri, points: np.ndarray, v: int, vertices, limit: float) -> tuple[float, float]:
+def _judge(tri, v: int, vertices, limit: float) -> tuple[float, float]:
     """Excess over the triangles around ``vertices``, and the smallest angle around ``v``.
 
     The excess is the sum of squares of the degrees by which each triangle's largest angle
     exceeds ``limit``. A move re-triangulates the moved node's old and new stars, so the
     region to judge is every triangle touching the node or one of its neighbours; the
     smallest angle is that of the node's own star (a stretched layer nearby has small angles
-    by design).
+    by design). The kernel walks the fans itself: a geometry with many obtuse cells (a
+    cusped trailing edge) judges hundreds of trial positions.
     """
-    fans = [_fan(tri, int(u)) for u in vertices]
-    fans = [f for f in fans if len(f)]
-    star = _fan(tri, v)
-    if not fans or not len(star):
-        return np.inf, 0.0
-    # sorted corners name each triangle once; angles do not need the orientation
-    cells = np.unique(np.sort(np.concatenate(fans), axis=1), axis=0)
-    excess = np.maximum(_angles(points, cells).max(axis=1) - limit, 0.0)
-    return float((excess * excess).sum()), float(_angles(points, star).min())
+    return tri.star_excess(v, vertices, limit)
 
 
 def relieve_obtuse_cells(tri, slots, first_free: int, limit: float) -> int:
@@ -102,7 +95,7 @@ def _move_to_best(tri, points: np.ndarray, v: int, a: int, b: int, limit: float)
     if len(ring) < 3 or (ring < 0).any():
         return None
     region = np.append(ring, v)
-    before, before_min = _judge(tri, points, v, region, limit)
+    before, before_min = _judge(tri, v, region, limit)
     if before == 0.0:
         return None               # an earlier move already relieved this corner
     home = points[v].copy()
@@ -118,7 +111,7 @@ def _move_to_best(tri, points: np.ndarray, v: int, a: int, b: int, limit: float)
         if not tri.move_point(v, float(x), float(y)):
             continue
         points[v] = (x, y)
-        after, after_min = _judge(tri, points, v,
+        after, after_min = _judge(tri, v,
                                   np.union1d(region, tri.vertex_neighbours(v)), limit)
         if after < best and after_min >= min(before_min, MIN_ANGLE_KEPT):
             best, best_at = after, (x, y)

@@ -91,6 +91,8 @@ cdef class Triangulation:
     cdef int insert_segment(self, int a, int b, int cid) noexcept nogil
     cdef int remove_vertex(self, int v) noexcept nogil
     cdef int vertex_degree(self, int v) noexcept nogil
+    cdef double corner_angle(self, int t, int k) noexcept nogil
+    cdef int closed_fan(self, int v, int* out, int cap) noexcept nogil
     cdef int new_triangle(self) noexcept nogil
     cdef void free_triangle(self, int t) noexcept nogil
     cdef int reserve_vertices(self, int n) noexcept nogil

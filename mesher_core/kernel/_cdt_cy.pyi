@@ -44,6 +44,9 @@ class Triangulation:
         """Move an interior unconstrained vertex, keeping its id; False if refused."""
     def vertex_neighbours(self, v: int) -> NDArray[np.int64]:
         """Vertices joined to v, counter-clockwise (-1 for the vertex at infinity)."""
+    def star_excess(self, v: int, vertices: ArrayLike, limit: float) -> tuple[float, float]:
+        """Sum of squared excesses over limit of the cells around vertices, and the smallest
+        angle around v; (inf, 0.0) when either has no cells."""
     def quad_triangles(self, quads: ArrayLike) -> NDArray[np.int64]:
         """(Q, 2) slots of the triangles made only of each quad's 4 vertices (-1: missing)."""
     def slot_vertices(self, triangle_ids: ArrayLike) -> NDArray[np.int64]:

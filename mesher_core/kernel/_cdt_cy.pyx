@@ -10,7 +10,7 @@ turn into :class:`mesher_core.TriangulationError`.
 cimport cython
 from libc.stdlib cimport malloc, realloc, free
 from libc.string cimport memset
-from libc.math cimport sqrt, isfinite
+from libc.math cimport sqrt, isfinite, acos, M_PI
 import numpy as np
 cimport numpy as cnp
 
@@ -1149,6 +1149,124 @@ cdef class Triangulation:
             if t == t0 or guard > self.nt:
                 break
         return np.array(out, dtype=np.int64)
+
+    cdef double corner_angle(self, int t, int k) noexcept nogil:
+        """Angle (degrees) of triangle slot t at its corner k."""
+        cdef int a = self.tv[3 * t + k], b = self.tv[3 * t + nxt(k)], c = self.tv[3 * t + prv(k)]
+        cdef double ux = self.xy[2 * b] - self.xy[2 * a], uy = self.xy[2 * b + 1] - self.xy[2 * a + 1]
+        cdef double wx = self.xy[2 * c] - self.xy[2 * a], wy = self.xy[2 * c + 1] - self.xy[2 * a + 1]
+        cdef double cos = (ux * wx + uy * wy) / sqrt((ux * ux + uy * uy) * (wx * wx + wy * wy))
+        if cos > 1.0:
+            cos = 1.0
+        elif cos < -1.0:
+            cos = -1.0
+        return acos(cos) * (180.0 / M_PI)
+
+    cdef int closed_fan(self, int v, int* out, int cap) noexcept nogil:
+        """Write the triangle slots around v into out; their count, or 0 where v touches the
+        hull (a ghost triangle) or has fewer than three, or -1 where cap is too small."""
+        cdef int t0, t, k, n = 0
+        if not (0 <= v < self.nv) or self.vtri[v] < 0:
+            return 0
+        t0 = self.vtri[v]
+        t = t0
+        while True:
+            if self.is_ghost(t):
+                return 0
+            if n == cap:
+                return -1
+            out[n] = t
+            n += 1
+            k = 0 if self.tv[3 * t] == v else (1 if self.tv[3 * t + 1] == v else 2)
+            t = self.tn[3 * t + nxt(k)] // 3
+            if t == t0 or n > self.nt:
+                break
+        return n if n >= 3 else 0
+
+    def star_excess(self, int v, vertices, double limit):
+        """How far the cells around ``vertices`` exceed ``limit``, and the smallest angle
+        around ``v``: what a node move is judged by (``frontal._relief``).
+
+        Returns ``(excess, smallest)``: the sum of squares of the degrees by which each cell
+        touching one of ``vertices`` has a largest angle above ``limit`` (each cell once; a
+        vertex on the hull adds none), and the smallest angle of ``v``'s own cells;
+        ``(inf, 0.0)`` when either set of cells is empty.
+        """
+        cdef const cnp.int64_t[::1] ids = np.ascontiguousarray(vertices, dtype=np.int64).reshape(-1)
+        cdef int cap = 64, n_cells = 0, n_fan, i, j, k, t
+        cdef int* cells = <int*>malloc(cap * sizeof(int))
+        cdef int* fan = <int*>malloc(cap * sizeof(int))
+        cdef int* grown
+        cdef double excess = 0.0, largest, smallest = 360.0, angle
+        cdef Py_ssize_t r
+        cdef bint seen
+        if cells == NULL or fan == NULL:
+            free(cells)
+            free(fan)
+            raise MemoryError()
+        try:
+            for r in range(ids.shape[0]):
+                while True:
+                    n_fan = self.closed_fan(<int>ids[r], fan, cap)
+                    if n_fan >= 0:
+                        break
+                    grown = <int*>realloc(fan, 2 * cap * sizeof(int))
+                    if grown == NULL:
+                        raise MemoryError()
+                    fan = grown
+                    grown = <int*>realloc(cells, 2 * cap * sizeof(int))
+                    if grown == NULL:
+                        raise MemoryError()
+                    cells = grown
+                    cap *= 2
+                for i in range(n_fan):
+                    t = fan[i]
+                    seen = False
+                    for j in range(n_cells):
+                        if cells[j] == t:
+                            seen = True
+                            break
+                    if seen:
+                        continue
+                    if n_cells == cap:
+                        grown = <int*>realloc(cells, 2 * cap * sizeof(int))
+                        if grown == NULL:
+                            raise MemoryError()
+                        cells = grown
+                        grown = <int*>realloc(fan, 2 * cap * sizeof(int))
+                        if grown == NULL:
+                            raise MemoryError()
+                        fan = grown
+                        cap *= 2
+                    cells[n_cells] = t
+                    n_cells += 1
+                    largest = self.corner_angle(t, 0)
+                    for k in range(1, 3):
+                        angle = self.corner_angle(t, k)
+                        if angle > largest:
+                            largest = angle
+                    if largest > limit:
+                        excess += (largest - limit) * (largest - limit)
+            while True:
+                n_fan = self.closed_fan(v, fan, cap)
+                if n_fan >= 0:
+                    break
+                grown = <int*>realloc(fan, 2 * cap * sizeof(int))
+                if grown == NULL:
+                    raise MemoryError()
+                fan = grown
+                cap *= 2
+            if n_cells == 0 or n_fan == 0:
+                return float("inf"), 0.0
+            for i in range(n_fan):
+                for k in range(3):
+                    angle = self.corner_angle(fan[i], k)
+                    if angle < smallest:
+                        smallest = angle
+            return excess, smallest
+        finally:
+            free(cells)
+            free(fan)
 
     def remove_point(self, int v):
         """Remove an interior unconstrained vertex; returns True when it was removed."""
