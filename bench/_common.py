@@ -157,7 +157,9 @@ class ServiceStack:
         """CPU time used so far (Linux ``/proc``): ``api`` by the server process itself,
         ``jobs`` by the processes that run jobs (the server's child processes - the fork
         server, whose reaped job processes count in it - or the RQ workers and their work
-        horses), each with the time of its reaped children."""
+        horses), each with the time of its children: reaped ones (counted by the kernel in
+        their parent) and those still running (the embedded backend's job processes may run
+        many jobs each, so they cannot be left out until they end)."""
         def times(pid: int, children: bool) -> float:
             try:
                 fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
@@ -180,13 +182,16 @@ class ServiceStack:
                         found.append(int(entry.name))
             return found
 
+        def tree(pid: int) -> float:
+            return times(pid, children=True) + sum(tree(child) for child in children_of(pid))
+
         api = times(self.server.pid, children=False)
         if self.backend == "rq":
             workers = [p.pid for p in self.processes if p is not self.server
                        and p.args and "worker" in p.args]
         else:
             workers = children_of(self.server.pid)
-        return {"api": api, "jobs": sum(times(pid, children=True) for pid in workers)}
+        return {"api": api, "jobs": sum(tree(pid) for pid in workers)}
 
     def __enter__(self) -> "ServiceStack":
         return self.start()

@@ -77,6 +77,13 @@ class Settings(BaseSettings):
         How job processes are started. ``forkserver`` forks each job from a clean server process
         that has the mesher already imported, so a job starts in milliseconds instead of the
         interpreter start-up time of ``spawn``.
+    job_process_max_jobs : int
+        How many jobs one embedded job process may run, one after the other (default 50; 1:
+        a fresh process for every job). A process runs one job at a time whatever this says,
+        so a crash, a time limit or a cancellation still ends only its own job; a process is
+        given another only after a job that succeeded, and not once its address space grew
+        by more than 512 MiB. Reuse saves each job a fork and a fresh process's first page
+        faults.
     examples_dir : Path or None
         Folder of the example geometries ``GET /v1/examples`` lists (``*.json`` documents).
         Default: the project's shared ``geometries`` folder when the service runs from a
@@ -105,6 +112,7 @@ class Settings(BaseSettings):
     cors_origins: Annotated[list[str], NoDecode] = Field(default_factory=list)
     max_wait_s: float = Field(default=60.0, ge=0, le=60)
     job_start_method: Literal["forkserver", "spawn"] = "forkserver"
+    job_process_max_jobs: int = Field(default=50, ge=1)
     examples_dir: Path | None = None
     test_hook: str | None = None
 

@@ -148,20 +148,51 @@ def test_a_mesh_over_the_triangle_limit_fails_cleanly(client):
     assert done["result"] is None
 
 
-def test_every_job_runs_in_a_process_of_its_own_that_ends_with_it(client, pid_dir):
-    # Job processes are started ahead (one spare per slot, waiting for its job), but each still
-    # runs exactly one job: a crash or a timeout can only ever take that job with it.
-    pids = []
-    for index in range(4):
-        name = f"own{index}"
-        job = submit(client, square_geometry(name, "pid"), Prefer="wait=20").json()
-        assert wait_finished(client, job["id"])["status"] == "succeeded"
-        pids.append(wait_pid_file(pid_dir, name))
-    assert len(set(pids)) == len(pids), pids
+def _pid_of_job(client, pid_dir, name: str, *extra: str, step: float = 0.25) -> tuple[str, int]:
+    job = submit(client, square_geometry(name, "pid", *extra, step=step), Prefer="wait=20").json()
+    return wait_finished(client, job["id"])["status"], wait_pid_file(pid_dir, name)
+
+
+def test_a_job_process_runs_one_job_at_a_time_and_another_only_after_a_success(client,
+                                                                                pid_dir):
+    # A process that meshed a job successfully is given the next one (it is warm: no fork,
+    # no first page faults); two jobs running at once never share one, and a process whose
+    # job failed leaves with it, so whatever went wrong cannot touch another job.
+    first = _pid_of_job(client, pid_dir, "turn0")
+    second = _pid_of_job(client, pid_dir, "turn1")
+    assert first[0] == second[0] == "succeeded"
+    assert first[1] == second[1], "a warm job process was not given the next job"
+
+    together = [submit(client, square_geometry(f"together{k}", "slow_5", "pid")).json()
+                for k in range(2)]
+    pids = [wait_pid_file(pid_dir, f"together{k}") for k in range(2)]
+    assert all(wait_finished(client, job["id"])["status"] == "succeeded" for job in together)
+    assert pids[0] != pids[1], "two running jobs shared a process"
+
+    status, failed_pid = _pid_of_job(client, pid_dir, "toolarge", step=1 / 40)
+    assert status == "failed"
     deadline = time.monotonic() + 3
-    while any(pid_alive(pid) for pid in pids) and time.monotonic() < deadline:
+    while pid_alive(failed_pid) and time.monotonic() < deadline:
         time.sleep(0.05)
-    assert not any(pid_alive(pid) for pid in pids), "a job process outlived its job"
+    assert not pid_alive(failed_pid), "the process of a failed job outlived it"
+    status, after_pid = _pid_of_job(client, pid_dir, "afterfail")
+    assert status == "succeeded" and after_pid != failed_pid
+
+
+def test_a_job_process_runs_at_most_job_process_max_jobs(tmp_path):
+    pid_dir = tmp_path / "pids"
+    pid_dir.mkdir()
+    service = ServiceProcess(tmp_path / "data", FROD_TEST_HOOK=TEST_HOOK,
+                             FROD_TEST_PID_DIR=str(pid_dir), FROD_MAX_CONCURRENT_JOBS="1",
+                             FROD_JOB_PROCESS_MAX_JOBS="2").start()
+    try:
+        with httpx.Client(base_url=service.url, timeout=30) as http:
+            runs = [_pid_of_job(http, pid_dir, f"limited{k}") for k in range(3)]
+    finally:
+        service.stop()
+    assert [status for status, _ in runs] == ["succeeded"] * 3
+    pids = [pid for _, pid in runs]
+    assert pids[0] == pids[1] and pids[2] != pids[1], pids
 
 
 def _spare_job_processes(server_pid: int) -> list[int]:

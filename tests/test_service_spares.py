@@ -121,3 +121,72 @@ print(json.dumps({"triangles": mesh.n_triangles, "new": sorted(set(sys.modules) 
     assert report["new"] == []
     # The mesher's and NumPy's objects are frozen: a job's collections leave their pages shared.
     assert report["frozen"] > 10_000
+
+
+def _outcome_when_done(process: JobProcess, timeout: float = 60.0):
+    """Relay the process until its job has an outcome, leaving a reusable process running."""
+    deadline = time.monotonic() + timeout
+    while not process.done and time.monotonic() < deadline:
+        process.poll()
+        process.enforce(cancel_requested=False)
+        time.sleep(0.01)
+    return process.outcome(wait=False)
+
+
+def test_a_reused_job_process_ignores_a_late_cancellation_of_its_previous_job(tmp_path):
+    from service_conftest_helpers import TEST_HOOK, square_geometry
+
+    spare = JobProcess.spare(multiprocessing.get_context("fork"), max_jobs=3)
+    first_dir, second_dir, third_dir = (tmp_path / name for name in ("one", "two", "three"))
+    options = dict(engine="frod", max_triangles=None, test_hook=TEST_HOOK, timeout_s=60)
+    spare.assign(first_dir, geometry=json.dumps(SQUARE).encode(), **options)
+    assert _outcome_when_done(spare).status == "succeeded"
+    assert spare.reusable and spare.process.is_alive()
+    spare.recycle()
+    # The request to cancel the first job arrives once it has ended; the second job, which
+    # polls for cancellation all along, must not take it for its own.
+    spare._control.send(("cancel", str(first_dir)))
+    spare.assign(second_dir, geometry=json.dumps(square_geometry("two", "slow_4")).encode(),
+                 **options)
+    assert _outcome_when_done(spare).status == "succeeded"
+    spare.recycle()
+    # Its own cancellation does stop it, and a process whose job did not succeed leaves.
+    spare.assign(third_dir, geometry=json.dumps(square_geometry("three", "slow_30")).encode(),
+                 **options)
+    while spare.latest_progress.get("stage") != "scripted":
+        spare.poll()
+        time.sleep(0.01)
+    deadline = time.monotonic() + 20
+    while not spare.done and time.monotonic() < deadline:
+        spare.poll()
+        spare.enforce(cancel_requested=True)
+        time.sleep(0.01)
+    outcome = spare.outcome()
+    assert outcome.status == "canceled" and not spare.reusable
+    assert not spare.process.is_alive()
+
+
+def test_a_job_process_leaves_after_its_last_allowed_job(tmp_path):
+    spare = JobProcess.spare(multiprocessing.get_context("fork"), max_jobs=2)
+    for k in range(2):
+        assert spare.may_return
+        spare.assign(tmp_path / f"job{k}", engine="frod", max_triangles=None, test_hook=None,
+                     timeout_s=60, geometry=json.dumps(SQUARE).encode())
+        assert _outcome_when_done(spare).status == "succeeded"
+        assert spare.reusable == (k == 0)
+        if spare.reusable:
+            spare.recycle()
+    assert not spare.may_return
+    spare.process.join(timeout=10)
+    assert spare.process.exitcode == 0
+    spare.close()
+
+
+def test_a_retired_job_process_exits_by_itself(tmp_path):
+    spare = JobProcess.spare(multiprocessing.get_context("fork"), max_jobs=5)
+    spare.assign(tmp_path / "job", engine="frod", max_triangles=None, test_hook=None,
+                 timeout_s=60, geometry=json.dumps(SQUARE).encode())
+    assert _outcome_when_done(spare).status == "succeeded" and spare.reusable
+    spare.retire()
+    spare.process.join(timeout=10)
+    assert spare.process.exitcode == 0

@@ -6,11 +6,14 @@ into the store, and ends it: normally, on cancellation (asked through a pipe, ki
 not stop within :attr:`_Supervisor.cancel_grace_s`), on timeout (killed), or when it dies (the job
 fails with the reason). Jobs whose supervisor died are recovered by the next one to look.
 
-Each job still has a process of its own, used for that job only, but with the fork server the
-process is started ahead: one spare per slot, forked from the warmed-up fork server, waits
-until a claimed job is handed to it (with its geometry), and a new spare is started once it
-is taken. A job's outcome is recorded as soon as its process reports it; the process is reaped
-(killed after :attr:`_Supervisor.exit_grace_s` if it lingers) without holding the slot.
+Each running job has a process of its own, and with the fork server the process is started
+ahead: one spare per slot, forked from the warmed-up fork server, waits until a claimed job is
+handed to it (with its geometry). A process whose job succeeded becomes that slot's spare
+again, up to ``job_process_max_jobs`` jobs (it is warm: the next job pays no fork and no first
+page faults); one whose job failed, was cancelled or timed out leaves, and a new spare takes
+its place. A job's outcome is recorded as soon as its process reports it; a process that
+leaves is reaped (killed after :attr:`_Supervisor.exit_grace_s` if it lingers) without holding
+the slot.
 """
 
 from __future__ import annotations
@@ -307,7 +310,8 @@ class _Supervisor:
         self.exiting = leaving
 
     def _refill_spares(self) -> None:
-        """Keep one spare per slot (dead ones are replaced)."""
+        """Keep one spare per slot (dead ones are replaced), counting the running jobs'
+        processes that will come back for another job as spares already."""
         if not self.use_spares or self._stop.is_set() or \
                 time.monotonic() < self._spare_retry_at:
             return
@@ -319,9 +323,11 @@ class _Supervisor:
                 spare.reap()
                 spare.close()
         self.spares = alive
-        while len(self.spares) < self.settings.max_concurrent_jobs:
+        coming_back = sum(1 for job in self.running.values() if job.process.may_return)
+        while len(self.spares) + coming_back < self.settings.max_concurrent_jobs:
             try:
-                self.spares.append(JobProcess.spare(self._context))
+                self.spares.append(JobProcess.spare(
+                    self._context, max_jobs=self.settings.job_process_max_jobs))
             except Exception:  # noqa: BLE001 - jobs then start their own processes
                 _log.exception("could not start a spare job process; trying again in %g s",
                                self.spare_retry_s)
@@ -382,9 +388,19 @@ class _Supervisor:
             _log.warning("job %s was interrupted twice; it failed", job_id)
 
     def _conclude(self, job: _RunningJob) -> None:
-        outcome = job.process.outcome(wait=False)
-        if not job.process.reap() and all(job.process is not p for p, _ in self.exiting):
-            self.exiting.append((job.process, time.monotonic() + self.exit_grace_s))
+        process = job.process
+        outcome = process.outcome(wait=False)
+        if process.reusable:
+            if self.use_spares and not self._stop.is_set() and \
+                    len(self.spares) < self.settings.max_concurrent_jobs:
+                # Warm, and a job of its own at a time: first in line for the next job.
+                process.recycle()
+                self.spares.insert(0, process)
+            else:
+                process.retire()
+        if process not in self.spares and not process.reap() and \
+                all(process is not p for p, _ in self.exiting):
+            self.exiting.append((process, time.monotonic() + self.exit_grace_s))
         result = None
         if outcome.status == "succeeded":
             result = {"summary": outcome.summary, "files": outcome.files}

@@ -68,18 +68,21 @@ class JobProcess:
         Download formats the job process writes itself (see ``job_process_main``).
     memory_mb : int
         Address-space limit of the job process in MiB (0: none).
+    max_jobs : int
+        For a spare: how many jobs it may run, one after the other (see :meth:`recycle`).
     """
 
     def __init__(self, context: Any, job_dir: Path | None, *, engine: str = "frod",
                  max_triangles: int | None = None, test_hook: str | None = None,
                  timeout_s: float = 0.0, cancel_grace_s: float = 0.3,
-                 ready_formats: tuple[str, ...] = (), memory_mb: int = 0) -> None:
+                 ready_formats: tuple[str, ...] = (), memory_mb: int = 0,
+                 max_jobs: int = 1) -> None:
         control_r, self._control = context.Pipe(duplex=False)
         self._reports, reports_w = context.Pipe(duplex=False)
         if job_dir is None:
             # A spare: started now, given its job later by assign().
             self.process = context.Process(target=spare_process_main, name="frod-job-spare",
-                                           daemon=True, args=(control_r, reports_w))
+                                           daemon=True, args=(control_r, reports_w, max_jobs))
         else:
             self.process = context.Process(
                 target=job_process_main, name=f"frod-job-{Path(job_dir).name}", daemon=True,
@@ -100,16 +103,23 @@ class JobProcess:
         self._reports_closed = False
         self.latest_progress: dict[str, Any] = {}
         self._unreported_progress = False
+        # A spare names the job a cancellation is for: it may run another one by then.
+        self._cancel_message: Any = "cancel"
+        #: Whether the process offered, with its outcome, to run another job (see recycle).
+        self.reusable = False
+        #: Jobs given to this process so far, and how many it may run.
+        self.jobs = 0 if job_dir is None else 1
+        self.max_jobs = max_jobs if job_dir is None else 1
 
     @classmethod
-    def spare(cls, context: Any) -> "JobProcess":
+    def spare(cls, context: Any, max_jobs: int = 1) -> "JobProcess":
         """A job process started ahead of its job, waiting: :meth:`assign` gives it one.
 
         Starting a process (a fork from the fork server, the child's first page faults) then
         happens while the slot is still busy with the previous job, not after the next job has
-        been claimed.
+        been claimed. With ``max_jobs`` above 1 it may run that many jobs in turn.
         """
-        return cls(context, None)
+        return cls(context, None, max_jobs=max_jobs)
 
     def warm(self) -> None:
         """Have a waiting spare warm itself up (see
@@ -152,6 +162,8 @@ class JobProcess:
         except OSError as exc:
             raise RuntimeError("the spare job process is gone") from exc
         self.assigned = True
+        self.jobs += 1
+        self._cancel_message = ("cancel", str(job_dir))
         self.process.name = f"frod-job-{Path(job_dir).name}"
         self.timeout_s = timeout_s
         self.deadline = time.monotonic() + timeout_s
@@ -180,6 +192,8 @@ class JobProcess:
                 self.latest_progress = payload
                 self._unreported_progress = True
             else:
+                if isinstance(payload, dict):
+                    self.reusable = bool(payload.pop("reusable", False))
                 self._message = (kind, payload)
         if self._unreported_progress:
             self._unreported_progress = False
@@ -198,7 +212,7 @@ class JobProcess:
             if self._cancel_sent_at is None:
                 self._cancel_sent_at = now
                 try:
-                    self._control.send("cancel")
+                    self._control.send(self._cancel_message)
                 except OSError:
                     pass
             elif now - self._cancel_sent_at > self.cancel_grace_s:
@@ -222,9 +236,14 @@ class JobProcess:
         """Say how the job ended, and end the process if it lingers after reporting.
 
         With ``wait=False`` a process that has reported its outcome is not waited for (it is
-        leaving by itself): the caller reaps it later with :meth:`reap`.
+        leaving by itself): the caller reaps it later with :meth:`reap`. A process that
+        offered to run another job (:attr:`reusable`) is left running, its pipes open, for the
+        caller to :meth:`recycle` or :meth:`retire`.
         """
         self.poll()  # a final message may sit in the pipe after the process exited
+        if self.reusable and self._message is not None and self.process.is_alive():
+            return self._outcome()
+        self.reusable = False
         if wait or self._message is None:
             if self.process.is_alive():
                 self.process.join(timeout=1.0)
@@ -232,6 +251,9 @@ class JobProcess:
                     self.kill()
             self.process.join(timeout=2.0)
         self.close()
+        return self._outcome()
+
+    def _outcome(self) -> JobOutcome:
         error = summary = files = None
         status = "failed"
         if self._kill_reason == "timeout":
@@ -249,6 +271,35 @@ class JobProcess:
                                  title="Job process crashed")
         return JobOutcome(status=status, error=error, summary=summary, files=files,
                           progress=dict(self.latest_progress))
+
+    @property
+    def may_return(self) -> bool:
+        """Whether, once its job succeeds, the process may offer to run another."""
+        return self.jobs < self.max_jobs and self.process.is_alive()
+
+    def recycle(self) -> None:
+        """Make a process that has reported its job's outcome (and offered to stay) a spare
+        again, waiting for its next job; it is warm already."""
+        if not self.reusable:
+            raise RuntimeError("this job process did not offer to run another job")
+        self.assigned = False
+        self.warming = True  # nothing left to warm: it has just meshed
+        self.reusable = False
+        self._message = None
+        self._kill_reason = None
+        self._cancel_sent_at = None
+        self._cancel_message = "cancel"
+        self.latest_progress = {}
+        self._unreported_progress = False
+
+    def retire(self) -> None:
+        """Tell a waiting process to leave (it exits by itself; reap it)."""
+        try:
+            self._control.send("exit")
+        except OSError:
+            pass
+        self.reusable = False
+        self.close()
 
     def reap(self, *, kill: bool = False) -> bool:
         """Whether the process is gone (joined); with ``kill``, SIGKILL it first if not."""

@@ -231,9 +231,16 @@ def job_process_main(job_dir: str, engine: str, max_triangles: int | None,
     logging.basicConfig(stream=sys.stderr, level=logging.INFO)
     _run_job(job_dir, engine, max_triangles, test_hook, _SupervisorLink(control), reports,
              ready_formats, memory_mb)
+    _leave()
 
 
-def spare_process_main(control: Any, reports: Any) -> None:
+#: A job process whose address space grew by more than this (MiB) over the jobs it ran is
+#: not given another: a large mesh leaves the heap grown, and the memory limit
+#: (``limit_memory``) would leave the next job that much less.
+REUSE_GROWTH_MB = 512
+
+
+def spare_process_main(control: Any, reports: Any, max_jobs: int = 1) -> None:
     """Entry point of a spare job process, started before there is a job for it.
 
     It waits on ``control`` for
@@ -242,38 +249,90 @@ def spare_process_main(control: Any, reports: Any) -> None:
     ``validated``, optional: the document already validated, a :class:`mesher_core.Geometry`)
     and runs that job as :func:`job_process_main` would, on the same pipes. ``"warm"`` before
     it (sent only while no job waits) has it run :func:`warm_up_idle` first. End of file on
-    ``control`` (the supervisor is gone, or stopped it) ends the process.
+    ``control`` (the supervisor is gone, or stopped it), or any other message, ends the
+    process.
+
+    With ``max_jobs`` above 1 the process may run several jobs, one after the other: after a
+    job that succeeded it offers to take another (``"reusable": True`` in its outcome's
+    details) unless it has run ``max_jobs`` or its address space grew by more than
+    :data:`REUSE_GROWTH_MB`, and waits for the next message. Jobs never share a process at
+    the same time, so a crash or a time limit still ends only the job that was running; what
+    reuse saves is a fork and a fresh process's first page faults (12 ms of CPU a job), and
+    the first mesh of a fresh process running slower.
     """
     logging.basicConfig(stream=sys.stderr, level=logging.INFO)
     # The thread that reads the control pipe starts now, while the spare waits: started
     # after the job arrives, it held the job up by a thread start (a millisecond or more
     # when the other core is busy).
     supervisor = _SupervisorLink(control)
-    message = supervisor.next_message()
-    if message == "warm":
-        warm_up_idle(supervisor.has_message)
+    started_size = _address_space_mb()
+    done = 0
+    while True:
         message = supervisor.next_message()
-    if not (isinstance(message, tuple) and len(message) == 2 and message[0] == "job"):
-        os._exit(0)
-    job = message[1]
-    _run_job(job["job_dir"], job["engine"], job["max_triangles"], job["test_hook"], supervisor,
-             reports, tuple(job["ready_formats"]), job["memory_mb"], job.get("geometry"),
-             job.get("validated"))
+        if message == "warm":
+            warm_up_idle(supervisor.has_message)
+            continue
+        if not (isinstance(message, tuple) and len(message) == 2 and message[0] == "job"):
+            _leave()
+        job = message[1]
+        supervisor.begin(job["job_dir"])
+        done += 1
+
+        def may_stay(status: str) -> bool:
+            return (status == "succeeded" and done < max_jobs
+                    and _address_space_mb() - started_size <= REUSE_GROWTH_MB)
+
+        stays = _run_job(job["job_dir"], job["engine"], job["max_triangles"], job["test_hook"],
+                         supervisor, reports, tuple(job["ready_formats"]), job["memory_mb"],
+                         job.get("geometry"), job.get("validated"), may_stay=may_stay)
+        if not stays:
+            _leave()
+
+
+def _address_space_mb() -> float:
+    """This process's virtual size in MiB (what ``limit_memory`` caps)."""
+    try:
+        with open("/proc/self/statm", "rb") as statm:
+            pages = int(statm.read().split()[0])
+    except (OSError, ValueError, IndexError):
+        return float("inf")  # cannot tell: do not reuse
+    return pages * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+def _leave() -> None:
+    """End a job process whose outcome is on its way: at once, rather than through the
+    interpreter's and multiprocessing's shutdown (milliseconds the supervisor would wait)."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(0)
 
 
 class _SupervisorLink:
     """The read end of the control pipe, read by a thread of its own for the process's life.
 
-    ``"cancel"`` sets :attr:`cancel`; any other message waits for :meth:`next_message`. End
-    of file (the supervisor is gone) ends the process at once rather than let it run
-    unsupervised.
+    ``("cancel", job_dir)`` sets :attr:`cancel` when ``job_dir`` is the job running (a process
+    that runs several jobs in turn must not let a late request for one stop the next), and a
+    bare ``"cancel"`` sets it whatever runs; any other message waits for
+    :meth:`next_message`. End of file (the supervisor is gone) ends the process at once rather
+    than let it run unsupervised.
     """
 
     def __init__(self, control: Any) -> None:
         self.cancel = threading.Event()
         self._messages: _queue.SimpleQueue = _queue.SimpleQueue()
         self._control = control
+        self._job: str | None = None
+        self._lock = threading.Lock()
         threading.Thread(target=self._read, name="frod-job-control", daemon=True).start()
+
+    def begin(self, job: str) -> None:
+        """A new job runs from now: cancellation requests name it."""
+        with self._lock:
+            self._job = job
+            self.cancel.clear()
 
     def _read(self) -> None:
         while True:
@@ -283,6 +342,10 @@ class _SupervisorLink:
                 os._exit(_EXIT_ORPHANED)
             if message == "cancel":
                 self.cancel.set()
+            elif isinstance(message, tuple) and len(message) == 2 and message[0] == "cancel":
+                with self._lock:
+                    if message[1] == self._job:
+                        self.cancel.set()
             else:
                 self._messages.put(message)
 
@@ -339,7 +402,10 @@ def warm_up_idle(job_arrived: Callable[[], bool]) -> bool:
 def _run_job(job_dir: str, engine: str, max_triangles: int | None, test_hook: str | None,
              supervisor: _SupervisorLink, reports: Any, ready_formats: tuple[str, ...],
              memory_mb: int, geometry: bytes | None = None,
-             validated: mesher_core.Geometry | None = None) -> None:
+             validated: mesher_core.Geometry | None = None,
+             may_stay: Callable[[str], bool] | None = None) -> bool:
+    """Run one job and send its outcome; whether the process offered to take another (what
+    ``may_stay``, given the job's status, says; without it, never)."""
     limit_memory(memory_mb)
     throttle = _Throttle(0.1)
 
@@ -365,16 +431,13 @@ def _run_job(job_dir: str, engine: str, max_triangles: int | None, test_hook: st
             status, details = "failed", {"error": problem_body(
                 507, "storage-full", f"The mesh could not be stored: {no_room_reason(exc)}.",
                 title="Insufficient storage")}
+    stays = may_stay is not None and may_stay(status)
+    if stays:
+        details["reusable"] = True
     reports.send((status, details))
-    reports.close()
-    # Done: everything is on disk and reported. Leave at once rather than through the
-    # interpreter's and multiprocessing's shutdown (milliseconds the supervisor would wait).
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.flush()
-        except (OSError, ValueError):
-            pass
-    os._exit(0)
+    if not stays:
+        reports.close()
+    return stays
 
 
 def _store_results(folder: Path, files: dict[str, bytes],
