@@ -168,14 +168,19 @@ def test_a_reused_job_process_ignores_a_late_cancellation_of_its_previous_job(tm
 
 def test_a_job_process_leaves_after_its_last_allowed_job(tmp_path):
     spare = JobProcess.spare(multiprocessing.get_context("fork"), max_jobs=2)
+    checksums = []
     for k in range(2):
         assert spare.may_return
         spare.assign(tmp_path / f"job{k}", engine="frod", max_triangles=None, test_hook=None,
                      timeout_s=60, geometry=json.dumps(SQUARE).encode())
-        assert _outcome_when_done(spare).status == "succeeded"
+        outcome = _outcome_when_done(spare)
+        assert outcome.status == "succeeded"
+        checksums.append(outcome.files["mesh"]["sha256"])
         assert spare.reusable == (k == 0)
         if spare.reusable:
             spare.recycle()
+    # what the first job left in the process changes nothing in the second one's mesh
+    assert checksums[0] == checksums[1]
     assert not spare.may_return
     spare.process.join(timeout=10)
     assert spare.process.exitcode == 0
