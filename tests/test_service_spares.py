@@ -7,11 +7,13 @@ import json
 import multiprocessing
 import time
 
+import numpy as np
 import pytest
 
 import mesher_core
 from service.queue._embedded import EmbeddedJobQueue
 from service.queue._process import JobProcess
+from service.queue._results import unpack_mesh
 from service.queue._store import JobStore
 from service.settings import Settings
 from service.queue._runner import warm_up_idle
@@ -168,19 +170,20 @@ def test_a_reused_job_process_ignores_a_late_cancellation_of_its_previous_job(tm
 
 def test_a_job_process_leaves_after_its_last_allowed_job(tmp_path):
     spare = JobProcess.spare(multiprocessing.get_context("fork"), max_jobs=2)
-    checksums = []
+    meshes = []
     for k in range(2):
         assert spare.may_return
         spare.assign(tmp_path / f"job{k}", engine="frod", max_triangles=None, test_hook=None,
                      timeout_s=60, geometry=json.dumps(SQUARE).encode())
         outcome = _outcome_when_done(spare)
         assert outcome.status == "succeeded"
-        checksums.append(outcome.files["mesh"]["sha256"])
+        meshes.append(unpack_mesh((tmp_path / f"job{k}" / "mesh.npz").read_bytes()))
         assert spare.reusable == (k == 0)
         if spare.reusable:
             spare.recycle()
     # what the first job left in the process changes nothing in the second one's mesh
-    assert checksums[0] == checksums[1]
+    np.testing.assert_array_equal(meshes[0].points, meshes[1].points)
+    np.testing.assert_array_equal(meshes[0].triangles, meshes[1].triangles)
     assert not spare.may_return
     spare.process.join(timeout=10)
     assert spare.process.exitcode == 0
