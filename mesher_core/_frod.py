@@ -14,7 +14,7 @@ from ._initial import initial_triangulation
 from ._mesh import Mesh
 from .background import build_background
 from .frontal import (CLOSE_ANGLE, MAX_CLOSING_ROWS, FrontalRows, relieve_obtuse_cells,
-                      remove_spikes)
+                      remove_flat_corners, remove_spikes)
 from .wedges import build_wedges
 
 __all__ = ["frod_mesh", "MAX_ROWS", "MAX_RESTARTS"]
@@ -192,8 +192,11 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
     triangles = tri.slot_vertices(slots)
     # Spikes come from the reopened seam (an isotropic mesh had none in a sweep of 59
     # geometries), and counting every node's cells costs 1 % of a large mesh's time.
-    spikes = remove_spikes(tri, triangles, graph.points.shape[0]) if wedges is not None else 0
-    if spikes:
+    spikes = flat_corners = 0
+    if wedges is not None:
+        spikes = remove_spikes(tri, triangles, graph.points.shape[0])
+    flat_corners = remove_flat_corners(tri, graph.points.shape[0])
+    if spikes or flat_corners:
         slots = tri.triangle_ids()
         triangles = tri.slot_vertices(slots)
     protected = (tri.flags(slots) & 2).astype(np.int8)
@@ -217,6 +220,7 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
               "closing_rows": rows.closing_rows, "restarts": restarts,
               "smoothing_moves": smoothed,
               "relief_moves": relieved, "spikes_removed": spikes,
+              "flat_corners_removed": flat_corners,
               "repair_nodes": background.repair_nodes,
               "liaison_nodes": background.liaison_nodes,
               "face_nodes": background.face_nodes,

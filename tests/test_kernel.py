@@ -942,6 +942,58 @@ def test_star_excess_matches_the_cells_around_the_vertices(seed: int, limit: flo
             assert got == pytest.approx(want, rel=1e-9, abs=1e-9)
 
 
+def _total_excess(tr: Triangulation, limit: float) -> float:
+    points, cells = tr.points(), tr.triangles()
+    p = points[cells]
+    largest = np.zeros(len(cells))
+    for k in range(3):
+        u, w = p[:, (k + 1) % 3] - p[:, k], p[:, (k + 2) % 3] - p[:, k]
+        cos = (u * w).sum(1) / np.sqrt((u * u).sum(1) * (w * w).sum(1))
+        largest = np.maximum(largest, np.degrees(np.arccos(np.clip(cos, -1, 1))))
+    return float((np.maximum(largest - limit, 0.0) ** 2).sum())
+
+
+def test_the_corner_of_a_flat_cell_is_removed_where_that_helps() -> None:
+    # A node 0.02 above the middle of a hull edge: the cell on that edge has 178.9 degrees.
+    tr, ids = triangulate(as_points([(0, 0), (4, 0), (4, 4), (0, 4), (2, 2), (2, 0.02)]))
+    before = _total_excess(tr, 130.0)
+    assert before > 0
+    assert tr.remove_flat_corners(130.0, 4) == 1
+    assert tr.check() and 5 not in used_vertices(tr)
+    assert _total_excess(tr, 130.0) < before
+    assert_locally_delaunay(ExactPoints(tr.points()), tr.triangles())
+    assert {0, 1, 2, 3} <= used_vertices(tr)  # ids below first_free stay
+
+
+def test_flat_corners_below_first_free_stay() -> None:
+    tr, ids = triangulate(as_points([(0, 0), (4, 0), (4, 4), (0, 4), (2, 2), (2, 0.02)]))
+    before = rotated_to_smallest(tr.triangles())
+    assert tr.remove_flat_corners(130.0, 6) == 0   # the flat cell's corners are all kept
+    assert rotated_to_smallest(tr.triangles()) == before
+    with pytest.raises(ValueError, match="limit"):
+        tr.remove_flat_corners(60.0, 0)
+
+
+@KERNEL_SETTINGS
+@given(seed=seeds, limit=st.floats(100.0, 170.0))
+def test_removing_flat_corners_lowers_the_excess_and_keeps_a_delaunay_triangulation(
+        seed: int, limit: float) -> None:
+    rng = np.random.default_rng(seed)
+    points = np.concatenate([[[0, 0], [1, 0], [1, 1], [0, 1]], rng.random((30, 2))])
+    tr, ids = triangulate(points)
+    before = _total_excess(tr, limit)
+    removed = tr.remove_flat_corners(limit, 4)
+    assert tr.check()
+    assert_locally_delaunay(ExactPoints(tr.points()), tr.triangles())
+    # a removal that did not help was undone with the vertex's own id
+    used = used_vertices(tr)
+    assert len(used) == len(points) - removed and max(used) < len(points)
+    if removed:
+        assert _total_excess(tr, limit) < before
+    else:
+        assert _total_excess(tr, limit) == pytest.approx(before)
+
+
 def test_segments_to_vertices_outside_the_triangulation_are_refused() -> None:
     """Found by the CDT fuzzer: a segment to a removed vertex (or to a duplicate point's slot)
     crashed the kernel (its incident triangle is -1)."""

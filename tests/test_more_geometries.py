@@ -173,8 +173,9 @@ SWEEP_CASES = {
     # 15 degrees of incidence, open trailing edge with a corner, wake: 143.4
     "naca0021-a15-open-wake-corner": (140.0, 10.0),
     # a 100x jump of boundary spacing along one body: 172 degrees, min 0.68; then 155.7 and
-    # 7.8; 142.4 and 1.9 since (the first coarse face's cell at the jump is a sliver)
-    "varying-spacing-abrupt": (150.0, 1.5),
+    # 7.8; 142.4 and 1.9 (the first coarse face's cell at the jump is a sliver); 131.0 since
+    # a corner of a flat cell goes where that leaves its neighbours' cells better
+    "varying-spacing-abrupt": (140.0, 1.5),
     # sharp trailing edge whose wake starts with faces 8x its own: a 2-degree needle
     "naca2412-a0-closed-wake": (140.0, 10.0),
     # with layers (the min angle is the layer cells'): two rounded squares 0.002 apart,
@@ -191,8 +192,15 @@ SWEEP_CASES = {
     "three-element-gap-0.002-ns": (140.0, 0.0),
     # a flap 0.005 under the main element: a reopened outermost wedge node flipped to the
     # flap's layer across the slot and stood inside a triangle of three nodes (146.9); such
-    # spikes are removed, 136.4
-    "flap-slot-0.005-ns": (140.0, 0.0),
+    # spikes are removed, 136.4; corners of flat cells too, 121.0
+    "flap-slot-0.005-ns": (130.0, 0.0),
+    # slat, main and a flap deflected 30 degrees, gaps 0.01, layers 0.03 thick at AR 1000: a
+    # flat cell at the edge of the main's lower-surface layer above the flap nose, its
+    # corners all layer nodes (144.2); removing one of them where that helps: 134.8
+    "three-element-flap30-gap0.01-ar1000": (138.0, 0.0),
+    # four elements 0.01 apart, layers at AR 10: flat cells in the slots between the layers'
+    # outermost wedges (140.0); 129.8
+    "four-element-gap0.01-ns": (135.0, 0.0),
     # an RAE 2822-like supercritical aerofoil without layers: the background's slivers fanning
     # out from the sharp trailing edge carried its spacing (faces of 1.6e-5) along the concave
     # lower surface, and the cells on its faces (1e-4), 4 times finer, came out at 139.0

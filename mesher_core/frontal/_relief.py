@@ -14,13 +14,17 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["relieve_obtuse_cells", "MIN_ANGLE_KEPT", "RELIEF_HEIGHTS"]
+__all__ = ["FLAT_CORNER_ANGLE", "MIN_ANGLE_KEPT", "RELIEF_HEIGHTS", "relieve_obtuse_cells",
+           "remove_flat_corners", "remove_spikes"]
 
 #: Trial heights of the obtuse corner above its long edge's midpoint, in edge lengths: the
 #: apex angles are about 120, 96, 80 and 60 degrees.
 RELIEF_HEIGHTS = (0.29, 0.45, 0.6, 0.87)
 #: A move may not make an angle around it smaller than this (degrees), unless one already was.
 MIN_ANGLE_KEPT = 20.0
+#: Cells above this angle (degrees) after the layers' seam reopened have their removable
+#: corners tried for removal (:func:`remove_flat_corners`).
+FLAT_CORNER_ANGLE = 130.0
 
 
 def _fan(tri, v: int) -> np.ndarray:
@@ -154,3 +158,19 @@ def remove_spikes(tri, triangles: np.ndarray, first_free: int) -> int:
         if left < star and tri.remove_point(v):
             removed += 1
     return removed
+
+
+def remove_flat_corners(tri, first_free: int, limit: float = FLAT_CORNER_ANGLE) -> int:
+    """Remove nodes at the corners of cells above ``limit`` degrees where that leaves the
+    cells around them better; returns how many.
+
+    Between the layers of close bodies (a flap under its main element, a slat's trailing
+    edge above the main's nose) the outermost wedges, reopened, and the one or two isotropic
+    cells left in the gap make flat cells whose corners are all layer nodes, so no relief
+    move applies: 140-146 degrees in 0.005-0.01 slots. Taking out one corner (a reopened
+    wedge node or a free node; the kernel refuses boundary nodes, protected wedges and
+    constraints) re-triangulates the gap from its neighbours; the kernel keeps a removal only
+    where the summed squared excess over ``limit`` of the cells around the neighbours drops,
+    and puts the node back otherwise. ``first_free``: vertex ids below it stay.
+    """
+    return tri.remove_flat_corners(limit, first_free)

@@ -35,6 +35,14 @@ cdef enum SegmentResult:
 
 cimport cython
 
+# Growable buffers for walking the fans around a few vertices (cells, one fan, one ring).
+cdef struct FanScratch:
+    int* fan
+    int* cells
+    int* ring
+    int cap
+
+
 # Final: no subclass overrides a method, so Cython calls them directly and the C compiler can
 # inline the small ones (orientation, ghost and conflict tests) into the walks and cavities.
 @cython.final
@@ -91,8 +99,13 @@ cdef class Triangulation:
     cdef int insert_segment(self, int a, int b, int cid) noexcept nogil
     cdef int remove_vertex(self, int v) noexcept nogil
     cdef int vertex_degree(self, int v) noexcept nogil
+    cdef double corner_cos(self, int t, int k) noexcept nogil
     cdef double corner_angle(self, int t, int k) noexcept nogil
+    cdef bint wider_than(self, int t, int k, double cos_limit) noexcept nogil
     cdef int closed_fan(self, int v, int* out, int cap) noexcept nogil
+    cdef int region_excess(self, const int* verts, int n_verts, double limit,
+                           FanScratch* scratch, double* excess) noexcept nogil
+    cdef int ring_of(self, int v, FanScratch* scratch) noexcept nogil
     cdef int new_triangle(self) noexcept nogil
     cdef void free_triangle(self, int t) noexcept nogil
     cdef int reserve_vertices(self, int n) noexcept nogil

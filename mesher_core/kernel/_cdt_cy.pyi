@@ -47,6 +47,9 @@ class Triangulation:
     def star_excess(self, v: int, vertices: ArrayLike, limit: float) -> tuple[float, float]:
         """Sum of squared excesses over limit of the cells around vertices, and the smallest
         angle around v; (inf, 0.0) when either has no cells."""
+    def remove_flat_corners(self, limit: float, first_free: int) -> int:
+        """Remove the removable corners (ids >= first_free) of cells above limit degrees,
+        worst first, where the cells around their neighbours get better; how many."""
     def quad_triangles(self, quads: ArrayLike) -> NDArray[np.int64]:
         """(Q, 2) slots of the triangles made only of each quad's 4 vertices (-1: missing)."""
     def slot_vertices(self, triangle_ids: ArrayLike) -> NDArray[np.int64]:

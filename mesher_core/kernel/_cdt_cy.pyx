@@ -10,7 +10,7 @@ turn into :class:`mesher_core.TriangulationError`.
 cimport cython
 from libc.stdlib cimport malloc, realloc, free
 from libc.string cimport memset
-from libc.math cimport sqrt, isfinite, acos, M_PI
+from libc.math cimport sqrt, isfinite, acos, cos, M_PI
 import numpy as np
 cimport numpy as cnp
 
@@ -48,6 +48,43 @@ cdef const cnp.int64_t[::1] _slot_ids(Triangulation tri, triangle_ids):
         if not (0 <= ids[k] < tri.nt):
             raise IndexError(f"no triangle slot {ids[k]}")
     return ids
+
+
+cdef int _init_scratch(FanScratch* scratch) noexcept nogil:
+    scratch.cap = 64
+    scratch.fan = <int*>malloc(scratch.cap * sizeof(int))
+    scratch.cells = <int*>malloc(scratch.cap * sizeof(int))
+    scratch.ring = <int*>malloc((scratch.cap + 1) * sizeof(int))
+    if scratch.fan == NULL or scratch.cells == NULL or scratch.ring == NULL:
+        _free_scratch(scratch)
+        return -1
+    return 0
+
+
+cdef int _grow_scratch(FanScratch* scratch) noexcept nogil:
+    """Double the buffers (contents kept); -1 out of memory (the old ones stay valid)."""
+    cdef int cap = 2 * scratch.cap
+    cdef int* grown = <int*>realloc(scratch.fan, cap * sizeof(int))
+    if grown == NULL:
+        return -1
+    scratch.fan = grown
+    grown = <int*>realloc(scratch.cells, cap * sizeof(int))
+    if grown == NULL:
+        return -1
+    scratch.cells = grown
+    grown = <int*>realloc(scratch.ring, (cap + 1) * sizeof(int))
+    if grown == NULL:
+        return -1
+    scratch.ring = grown
+    scratch.cap = cap
+    return 0
+
+
+cdef void _free_scratch(FanScratch* scratch) noexcept nogil:
+    free(scratch.fan)
+    free(scratch.cells)
+    free(scratch.ring)
+    scratch.fan = scratch.cells = scratch.ring = NULL
 
 
 @cython.final
@@ -1150,17 +1187,30 @@ cdef class Triangulation:
                 break
         return np.array(out, dtype=np.int64)
 
-    cdef double corner_angle(self, int t, int k) noexcept nogil:
-        """Angle (degrees) of triangle slot t at its corner k."""
+    cdef double corner_cos(self, int t, int k) noexcept nogil:
+        """Cosine of the angle of triangle slot t at its corner k."""
         cdef int a = self.tv[3 * t + k], b = self.tv[3 * t + nxt(k)], c = self.tv[3 * t + prv(k)]
         cdef double ux = self.xy[2 * b] - self.xy[2 * a], uy = self.xy[2 * b + 1] - self.xy[2 * a + 1]
         cdef double wx = self.xy[2 * c] - self.xy[2 * a], wy = self.xy[2 * c + 1] - self.xy[2 * a + 1]
         cdef double cos = (ux * wx + uy * wy) / sqrt((ux * ux + uy * uy) * (wx * wx + wy * wy))
         if cos > 1.0:
-            cos = 1.0
-        elif cos < -1.0:
-            cos = -1.0
-        return acos(cos) * (180.0 / M_PI)
+            return 1.0
+        if cos < -1.0:
+            return -1.0
+        return cos
+
+    cdef bint wider_than(self, int t, int k, double cos_limit) noexcept nogil:
+        """Whether the angle of slot t at corner k exceeds the obtuse angle whose cosine is
+        ``cos_limit`` (< 0), without a square root: what scanning a whole mesh needs."""
+        cdef int a = self.tv[3 * t + k], b = self.tv[3 * t + nxt(k)], c = self.tv[3 * t + prv(k)]
+        cdef double ux = self.xy[2 * b] - self.xy[2 * a], uy = self.xy[2 * b + 1] - self.xy[2 * a + 1]
+        cdef double wx = self.xy[2 * c] - self.xy[2 * a], wy = self.xy[2 * c + 1] - self.xy[2 * a + 1]
+        cdef double dot = ux * wx + uy * wy
+        return dot < 0.0 and dot * dot > cos_limit * cos_limit * (ux * ux + uy * uy) * (wx * wx + wy * wy)
+
+    cdef double corner_angle(self, int t, int k) noexcept nogil:
+        """Angle (degrees) of triangle slot t at its corner k."""
+        return acos(self.corner_cos(t, k)) * (180.0 / M_PI)
 
     cdef int closed_fan(self, int v, int* out, int cap) noexcept nogil:
         """Write the triangle slots around v into out; their count, or 0 where v touches the
@@ -1183,6 +1233,59 @@ cdef class Triangulation:
                 break
         return n if n >= 3 else 0
 
+    cdef int region_excess(self, const int* verts, int n_verts, double limit,
+                           FanScratch* scratch, double* excess) noexcept nogil:
+        """Add to ``excess`` the squared degrees by which each cell touching one of ``verts``
+        (each cell once; a vertex on the hull adds none) has a largest angle above
+        ``limit``; returns how many cells that is, or -1 out of memory."""
+        cdef int n_cells = 0, n_fan, i, j, k, t, r
+        cdef double largest, angle
+        cdef bint seen
+        for r in range(n_verts):
+            while True:
+                n_fan = self.closed_fan(verts[r], scratch.fan, scratch.cap)
+                if n_fan >= 0:
+                    break
+                if _grow_scratch(scratch) != 0:
+                    return -1
+            for i in range(n_fan):
+                t = scratch.fan[i]
+                seen = False
+                for j in range(n_cells):
+                    if scratch.cells[j] == t:
+                        seen = True
+                        break
+                if seen:
+                    continue
+                if n_cells == scratch.cap and _grow_scratch(scratch) != 0:
+                    return -1
+                scratch.cells[n_cells] = t
+                n_cells += 1
+                largest = self.corner_angle(t, 0)
+                for k in range(1, 3):
+                    angle = self.corner_angle(t, k)
+                    if angle > largest:
+                        largest = angle
+                if largest > limit:
+                    excess[0] += (largest - limit) * (largest - limit)
+        return n_cells
+
+    cdef int ring_of(self, int v, FanScratch* scratch) noexcept nogil:
+        """Write v's neighbours, counter-clockwise, into ``scratch.ring``; their count (0 on
+        the hull or below three), or -1 out of memory."""
+        cdef int n_fan, i, t, k
+        while True:
+            n_fan = self.closed_fan(v, scratch.fan, scratch.cap)
+            if n_fan >= 0:
+                break
+            if _grow_scratch(scratch) != 0:
+                return -1
+        for i in range(n_fan):
+            t = scratch.fan[i]
+            k = 0 if self.tv[3 * t] == v else (1 if self.tv[3 * t + 1] == v else 2)
+            scratch.ring[i] = self.tv[3 * t + nxt(k)]
+        return n_fan
+
     def star_excess(self, int v, vertices, double limit):
         """How far the cells around ``vertices`` exceed ``limit``, and the smallest angle
         around ``v``: what a node move is judged by (``frontal._relief``).
@@ -1193,80 +1296,96 @@ cdef class Triangulation:
         ``(inf, 0.0)`` when either set of cells is empty.
         """
         cdef const cnp.int64_t[::1] ids = np.ascontiguousarray(vertices, dtype=np.int64).reshape(-1)
-        cdef int cap = 64, n_cells = 0, n_fan, i, j, k, t
-        cdef int* cells = <int*>malloc(cap * sizeof(int))
-        cdef int* fan = <int*>malloc(cap * sizeof(int))
-        cdef int* grown
-        cdef double excess = 0.0, largest, smallest = 360.0, angle
+        cdef FanScratch scratch
+        cdef int n_cells, n_fan, i, k
+        cdef double excess = 0.0, smallest = 360.0, angle
         cdef Py_ssize_t r
-        cdef bint seen
-        if cells == NULL or fan == NULL:
-            free(cells)
-            free(fan)
+        cdef int* verts = <int*>malloc(max(ids.shape[0], 1) * sizeof(int))
+        if verts == NULL or _init_scratch(&scratch) != 0:
+            free(verts)
             raise MemoryError()
         try:
             for r in range(ids.shape[0]):
-                while True:
-                    n_fan = self.closed_fan(<int>ids[r], fan, cap)
-                    if n_fan >= 0:
-                        break
-                    grown = <int*>realloc(fan, 2 * cap * sizeof(int))
-                    if grown == NULL:
-                        raise MemoryError()
-                    fan = grown
-                    grown = <int*>realloc(cells, 2 * cap * sizeof(int))
-                    if grown == NULL:
-                        raise MemoryError()
-                    cells = grown
-                    cap *= 2
-                for i in range(n_fan):
-                    t = fan[i]
-                    seen = False
-                    for j in range(n_cells):
-                        if cells[j] == t:
-                            seen = True
-                            break
-                    if seen:
-                        continue
-                    if n_cells == cap:
-                        grown = <int*>realloc(cells, 2 * cap * sizeof(int))
-                        if grown == NULL:
-                            raise MemoryError()
-                        cells = grown
-                        grown = <int*>realloc(fan, 2 * cap * sizeof(int))
-                        if grown == NULL:
-                            raise MemoryError()
-                        fan = grown
-                        cap *= 2
-                    cells[n_cells] = t
-                    n_cells += 1
-                    largest = self.corner_angle(t, 0)
-                    for k in range(1, 3):
-                        angle = self.corner_angle(t, k)
-                        if angle > largest:
-                            largest = angle
-                    if largest > limit:
-                        excess += (largest - limit) * (largest - limit)
-            while True:
-                n_fan = self.closed_fan(v, fan, cap)
-                if n_fan >= 0:
-                    break
-                grown = <int*>realloc(fan, 2 * cap * sizeof(int))
-                if grown == NULL:
-                    raise MemoryError()
-                fan = grown
-                cap *= 2
+                verts[r] = <int>ids[r]
+            n_cells = self.region_excess(verts, <int>ids.shape[0], limit, &scratch, &excess)
+            n_fan = self.ring_of(v, &scratch) if n_cells >= 0 else -1
+            if n_fan < 0:
+                raise MemoryError()
             if n_cells == 0 or n_fan == 0:
                 return float("inf"), 0.0
             for i in range(n_fan):
                 for k in range(3):
-                    angle = self.corner_angle(fan[i], k)
+                    angle = self.corner_angle(scratch.fan[i], k)
                     if angle < smallest:
                         smallest = angle
             return excess, smallest
         finally:
-            free(cells)
-            free(fan)
+            free(verts)
+            _free_scratch(&scratch)
+
+    def remove_flat_corners(self, double limit, int first_free):
+        """Remove interior nodes at the corners of cells with an angle above ``limit`` where
+        the cells left around their neighbours are better; returns how many were removed.
+
+        The cells are taken worst first. A corner may go when the kernel may remove it (an
+        unconstrained node, id ``first_free`` or above, whose cells are neither protected nor
+        outside the fluid) and the squared excess over ``limit`` of the cells around its
+        neighbours drops; otherwise it is put back, with its id, where it was.
+        """
+        cdef double cos_limit = cos(limit * M_PI / 180.0)
+        cdef int t, k, a, b, c, v, n_ring, removed = 0
+        cdef double before, after
+        cdef FanScratch scratch
+        if not 90.0 <= limit < 180.0:
+            raise ValueError("limit must be from 90 to 180 degrees")
+        flagged = []
+        for t in range(self.nt):
+            if (self.tf[t] & (T_DEAD | T_OUTSIDE)) or self.is_ghost(t):
+                continue
+            for k in range(3):
+                if self.wider_than(t, k, cos_limit):
+                    flagged.append((-max(self.corner_angle(t, 0), self.corner_angle(t, 1),
+                                         self.corner_angle(t, 2)), t, self.tv[3 * t],
+                                    self.tv[3 * t + 1], self.tv[3 * t + 2]))
+                    break
+        if not flagged:
+            return 0
+        flagged.sort()
+        if _init_scratch(&scratch) != 0:
+            raise MemoryError()
+        try:
+            for _, t, a, b, c in flagged:
+                if (self.tf[t] & T_DEAD) or self.tv[3 * t] != a or self.tv[3 * t + 1] != b \
+                        or self.tv[3 * t + 2] != c:
+                    continue  # an earlier removal re-made this cell
+                for v in (a, b, c):
+                    if v < first_free:
+                        continue
+                    n_ring = self.ring_of(v, &scratch)
+                    if n_ring < 0:
+                        raise MemoryError()
+                    if n_ring == 0:
+                        continue
+                    scratch.ring[n_ring] = v
+                    before = 0.0
+                    if self.region_excess(scratch.ring, n_ring + 1, limit, &scratch,
+                                          &before) < 0:
+                        raise MemoryError()
+                    # (region_excess reuses the fan and cell buffers, never the ring)
+                    if self.remove_vertex(v) != 0:
+                        continue
+                    after = 0.0
+                    if self.region_excess(scratch.ring, n_ring, limit, &scratch, &after) < 0:
+                        raise MemoryError()
+                    if after < before:
+                        removed += 1
+                        break
+                    if self.insert_vertex(v, self.vtri[scratch.ring[0]]) != v:
+                        raise TriangulationError(f"vertex {v} could not be put back after a "
+                                                 "removal that did not help")
+            return removed
+        finally:
+            _free_scratch(&scratch)
 
     def remove_point(self, int v):
         """Remove an interior unconstrained vertex; returns True when it was removed."""
