@@ -192,9 +192,11 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
     triangles = tri.slot_vertices(slots)
     # Spikes come from the reopened seam (an isotropic mesh had none in a sweep of 59
     # geometries), and counting every node's cells costs 1 % of a large mesh's time.
-    spikes = flat_corners = 0
+    spikes = 0
     if wedges is not None:
         spikes = remove_spikes(tri, triangles, graph.points.shape[0])
+    # Flat cells come from both kinds of mesh (between layers, at spacing jumps); finding
+    # them is one pass of the kernel over the cells, a few milliseconds per million.
     flat_corners = remove_flat_corners(tri, graph.points.shape[0])
     if spikes or flat_corners:
         slots = tri.triangle_ids()
