@@ -9,7 +9,7 @@ from typing import Callable
 from ._baseline import DEFAULT_TRIANGLE_OPTIONS, triangle_available, triangle_mesh
 from ._exceptions import EngineUnavailable
 from ._geometry import Geometry, load_geometry
-from ._frod import frod_mesh
+from ._frod import SMOOTHING_SWEEPS, frod_mesh
 from ._mesh import Mesh
 
 __all__ = ["ENGINES", "Progress", "available_engines", "generate"]
@@ -55,7 +55,7 @@ def generate(geometry, engine: str = "frod", *, progress: ProgressCallback | Non
         Budget; exceeding it raises :class:`MeshLimitExceeded`.
     **options
         Engine options: for ``frod``, ``spacing_exponent`` (1: linear spacing interpolation,
-        q < 1 a power law) and ``smoothing_sweeps`` (0: off); for ``triangle``,
+        q < 1 a power law) and ``smoothing_sweeps`` (default 2; 0: off); for ``triangle``,
         ``triangle_options`` (switches string).
 
     Returns
@@ -72,7 +72,7 @@ def generate(geometry, engine: str = "frod", *, progress: ProgressCallback | Non
         mesh = frod_mesh(geometry, progress=progress, should_cancel=should_cancel,
                          max_triangles=max_triangles,
                          spacing_exponent=options.get("spacing_exponent", 1.0),
-                         smoothing_sweeps=options.get("smoothing_sweeps", 0))
+                         smoothing_sweeps=options.get("smoothing_sweeps", SMOOTHING_SWEEPS))
     else:
         raise EngineUnavailable(f"unknown engine {engine!r}; expected one of {', '.join(ENGINES)}")
     info = dict(mesh.info)

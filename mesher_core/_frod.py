@@ -17,33 +17,26 @@ from .frontal import (CLOSE_ANGLE, MAX_CLOSING_ROWS, FrontalRows, relieve_obtuse
                       remove_flat_corners, remove_spikes)
 from .wedges import build_wedges
 
-__all__ = ["frod_mesh", "MAX_ROWS", "MAX_RESTARTS"]
+__all__ = ["frod_mesh", "MAX_ROWS", "MAX_RESTARTS", "SMOOTHING_SWEEPS"]
 
 #: A guard, never reached on sane input: fronts advance one spacing per row.
 MAX_ROWS = 100_000
+#: Smoothing sweeps by default. Two take the cells over 90 degrees of naca0012-euler from
+#: 1.9 % to 0.2 % and its largest angle from 117.8 to 101.8 (square-hole: 5.7 % to 0.3 %);
+#: only corners of obtuse cells are visited: 20 ms on a mesh of 1.1 million triangles.
+SMOOTHING_SWEEPS = 2
 #: Restart rows for stalled fronts (``FrontalRows.prepare_restart``), each for all of them.
 MAX_RESTARTS = 8
 
 
 def smooth_isotropic_nodes(tri, first_free: int, sweeps: int) -> int:
-    """Laplacian sweeps over the isotropic interior nodes (ids from ``first_free`` on).
-
-    Boundary nodes are never moved, and neither are nodes of protected wedges or on any
-    constraint: the kernel refuses to remove those. Each move re-triangulates locally, so the
-    mesh stays a valid constrained Delaunay triangulation. Returns the number of moves.
-    """
-    moved = 0
-    points = tri.points()
-    for _ in range(sweeps):
-        for v in range(first_free, tri.n_vertices):
-            ring = tri.vertex_neighbours(v)
-            if len(ring) == 0 or (ring < 0).any():
-                continue
-            x, y = points[ring].mean(axis=0)
-            if tri.move_point(v, float(x), float(y)):
-                points[v] = (x, y)
-                moved += 1
-    return moved
+    """Sweeps of smart Laplacian smoothing over the isotropic interior nodes (ids from
+    ``first_free`` on): a node moves to its neighbours' centroid only where its cells get
+    better (:meth:`Triangulation.smooth_nodes`). Boundary, constrained and wedge nodes never
+    move. Returns the number of moves."""
+    if sweeps <= 0:
+        return 0
+    return tri.smooth_nodes(first_free, sweeps)
 
 
 def _drop_unused_points(points: np.ndarray, triangles: np.ndarray, n_boundary: int):
@@ -91,12 +84,13 @@ def _layer_labels(slots: np.ndarray, triangles: np.ndarray, protected: np.ndarra
 def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
               should_cancel: Callable[[], bool] | None = None,
               max_triangles: int | None = None, spacing_exponent: float = 1.0,
-              smoothing_sweeps: int = 0) -> Mesh:
+              smoothing_sweeps: int = SMOOTHING_SWEEPS) -> Mesh:
     """Mesh ``geometry`` with FroD; see :func:`mesher_core.generate`.
 
-    ``smoothing_sweeps`` (default 0, off) Laplacian sweeps move the isotropic interior nodes
-    to the centroid of their neighbours, which removes the small peak of ~90 degree cells that
-    same-row merges leave (algorithm page, known pitfalls).
+    ``smoothing_sweeps`` (default :data:`SMOOTHING_SWEEPS`; 0: off) sweeps of smart
+    Laplacian smoothing move isotropic interior nodes towards their neighbours' centroid where
+    a cell of theirs is obtuse and the move makes their cells better (algorithm page, known
+    pitfalls: the peak of ~90 degree cells that same-row merges and meeting fronts leave).
     """
     from ._engine import Progress  # the engine module defines the public progress record
 
@@ -184,23 +178,21 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
         close()
         lap("closing rows")
     relieved = relieve_obtuse_cells(tri, rows.obtuse_triangles(), n_before_rows, CLOSE_ANGLE)
+    # Spikes come from the reopened seam (an isotropic mesh had none in a sweep of 59
+    # geometries), and counting every node's cells costs 1 % of a large mesh's time.
+    spikes = 0
+    if wedges is not None:
+        spikes = remove_spikes(tri, tri.triangles(), graph.points.shape[0])
+    # Flat cells come from both kinds of mesh (between layers, at spacing jumps); finding
+    # them is one pass of the kernel over the cells, a few milliseconds per million. Before
+    # the smoothing: it never makes a node's worst cell worse, so it keeps what this fixed.
+    flat_corners = remove_flat_corners(tri, graph.points.shape[0])
     lap("relief")
     smoothed = smooth_isotropic_nodes(tri, n_before_rows, smoothing_sweeps)
     if smoothing_sweeps:
         lap("smoothing")
     slots = tri.triangle_ids()
     triangles = tri.slot_vertices(slots)
-    # Spikes come from the reopened seam (an isotropic mesh had none in a sweep of 59
-    # geometries), and counting every node's cells costs 1 % of a large mesh's time.
-    spikes = 0
-    if wedges is not None:
-        spikes = remove_spikes(tri, triangles, graph.points.shape[0])
-    # Flat cells come from both kinds of mesh (between layers, at spacing jumps); finding
-    # them is one pass of the kernel over the cells, a few milliseconds per million.
-    flat_corners = remove_flat_corners(tri, graph.points.shape[0])
-    if spikes or flat_corners:
-        slots = tri.triangle_ids()
-        triangles = tri.slot_vertices(slots)
     protected = (tri.flags(slots) & 2).astype(np.int8)
     if wedges is not None:
         layer = _layer_labels(slots, triangles, protected, wedges, outermost_corners)

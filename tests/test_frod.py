@@ -223,14 +223,29 @@ def test_triangle_baseline_keeps_wake_segments(options):
     assert_conforming(mesh, geometry)
 
 
-def test_optional_smoothing_moves_only_isotropic_nodes(geometries, default_meshes):
+def test_smoothing_moves_only_isotropic_nodes_and_never_worsens_the_largest_angle(
+        geometries, default_meshes):
     geometry = geometries["three-element-euler"]
-    plain = default_meshes["three-element-euler"]
-    smoothed = mc.generate(geometry, smoothing_sweeps=1)
+    smoothed = default_meshes["three-element-euler"]   # two smart sweeps by default
+    plain = mc.generate(geometry, smoothing_sweeps=0)
     assert plain.info["smoothing_moves"] == 0 and smoothed.info["smoothing_moves"] > 0
     assert_conforming(smoothed, geometry)
     n_boundary = len(geometry.boundary_graph().points)
     np.testing.assert_array_equal(smoothed.points[:n_boundary], plain.points[:n_boundary])
-    before = mc.quality(plain, 0.6)["angles"]["share_max_angle_over_90"]
-    after = mc.quality(smoothed, 0.6)["angles"]["share_max_angle_over_90"]
-    assert after < 0.5 * before
+    before, after = (mc.quality(m, 0.6)["angles"] for m in (plain, smoothed))
+    assert after["share_max_angle_over_90"] < 0.5 * before["share_max_angle_over_90"]
+    assert mc.cell_quality(smoothed)["max_angle"].max() <= \
+        mc.cell_quality(plain)["max_angle"].max()
+
+
+def test_smoothing_leaves_the_wedges_alone(geometries):
+    geometry = geometries["naca0012-wake-ns"]
+    smoothed = mc.generate(geometry)
+    plain = mc.generate(geometry, smoothing_sweeps=0)
+    assert smoothed.info["smoothing_moves"] > 0
+
+    def wedge_nodes(mesh):
+        cells = mesh.triangles[mesh.cell_data["protected"] == 1]
+        return np.unique(mesh.points[np.unique(cells)], axis=0)
+
+    np.testing.assert_array_equal(wedge_nodes(smoothed), wedge_nodes(plain))

@@ -106,6 +106,8 @@ cdef class Triangulation:
     cdef int region_excess(self, const int* verts, int n_verts, double limit,
                            FanScratch* scratch, double* excess) noexcept nogil
     cdef int ring_of(self, int v, FanScratch* scratch) noexcept nogil
+    cdef int fan_quality(self, int v, FanScratch* scratch, double cos_limit, double* excess,
+                         double* widest_cos, double* lowest_cos) noexcept nogil
     cdef int new_triangle(self) noexcept nogil
     cdef void free_triangle(self, int t) noexcept nogil
     cdef int reserve_vertices(self, int n) noexcept nogil

@@ -47,6 +47,9 @@ class Triangulation:
     def star_excess(self, v: int, vertices: ArrayLike, limit: float) -> tuple[float, float]:
         """Sum of squared excesses over limit of the cells around vertices, and the smallest
         angle around v; (inf, 0.0) when either has no cells."""
+    def smooth_nodes(self, first_free: int, sweeps: int, limit: float = 90.0,
+                     min_angle_kept: float = 20.0, worst_kept: float = 100.0) -> int:
+        """Smart Laplacian sweeps over the free nodes from first_free on; the moves made."""
     def remove_flat_corners(self, limit: float, first_free: int) -> int:
         """Remove the removable corners (ids >= first_free) of cells above limit degrees,
         worst first, where the cells around their neighbours get better; how many."""

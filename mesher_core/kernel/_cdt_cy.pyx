@@ -8,7 +8,7 @@ turn into :class:`mesher_core.TriangulationError`.
 """
 
 cimport cython
-from libc.stdlib cimport malloc, realloc, free
+from libc.stdlib cimport malloc, calloc, realloc, free
 from libc.string cimport memset
 from libc.math cimport sqrt, isfinite, acos, cos, M_PI
 import numpy as np
@@ -1321,6 +1321,155 @@ cdef class Triangulation:
             return excess, smallest
         finally:
             free(verts)
+            _free_scratch(&scratch)
+
+    cdef int fan_quality(self, int v, FanScratch* scratch, double cos_limit, double* excess,
+                         double* widest_cos, double* lowest_cos) noexcept nogil:
+        """How far v's cells open beyond the angle whose cosine is ``cos_limit``: the sum of
+        squares of (``cos_limit`` - the cosine of each cell's largest angle) where positive,
+        and the largest and smallest cosines among all their angles (those of the smallest
+        and the largest angle); the number of cells (0 on the hull), or -1 out of memory.
+        Cosines, not angles: a smoothing sweep judges every node, and an arc cosine costs
+        more than the rest of the judging."""
+        cdef int n_fan, i, k, t
+        cdef double lowest, c
+        while True:
+            n_fan = self.closed_fan(v, scratch.fan, scratch.cap)
+            if n_fan >= 0:
+                break
+            if _grow_scratch(scratch) != 0:
+                return -1
+        excess[0] = 0.0
+        widest_cos[0] = -1.0
+        lowest_cos[0] = 1.0
+        for i in range(n_fan):
+            t = scratch.fan[i]
+            lowest = 1.0
+            for k in range(3):
+                c = self.corner_cos(t, k)
+                if c < lowest:
+                    lowest = c
+                if c > widest_cos[0]:
+                    widest_cos[0] = c
+            if lowest < cos_limit:
+                excess[0] += (cos_limit - lowest) * (cos_limit - lowest)
+            if lowest < lowest_cos[0]:
+                lowest_cos[0] = lowest
+        return n_fan
+
+    def smooth_nodes(self, int first_free, int sweeps, double limit=90.0,
+                     double min_angle_kept=20.0, double worst_kept=100.0):
+        """Move interior nodes to the centroid of their neighbours where that makes their
+        cells better; returns the number of moves.
+
+        Each sweep visits the vertices from ``first_free`` on that are corners of a cell with
+        an angle above ``limit`` (before the first sweep). A vertex moves only if one of its
+        cells still has such an angle, if it is unconstrained and its cells
+        are in the fluid and unprotected; only to where all its cells keep their orientation
+        (exact test), and only if its cells' opening beyond ``limit`` drops (see
+        :meth:`fan_quality`) without their smallest angle going below ``min_angle_kept`` (or
+        below what it was) nor their largest above ``worst_kept`` (or above what it was: a
+        flat cell a long boundary face forces, its apex placed by the relief, stays as good).
+
+        The edges stay as they are: no flips follow a move. Flipping back to Delaunay flipped
+        the reopened wedges at a layer's edge too, and made worse cells there than any move
+        (naca0018 at AR 1000: 120 -> 130 degrees); without flips every cell that changes is
+        one the move was judged on. The triangulation is then no longer Delaunay (the mesh
+        needs no more: it is made). Unlike :meth:`move_point` (a removal and a new insertion),
+        a move costs a walk around the vertex.
+        """
+        cdef FanScratch scratch
+        cdef int sweep, v, n_ring, i, k, t, a, b, moved = 0, c, n_candidates = 0, j
+        cdef double x, y, ox, oy, before, before_cos, after, after_cos, before_low, after_low
+        cdef unsigned char* seen = NULL
+        cdef int* candidates = NULL
+        cdef double cos_worst = cos(worst_kept * M_PI / 180.0)
+        cdef double cos_limit = cos(limit * M_PI / 180.0)
+        cdef double cos_kept = cos(min_angle_kept * M_PI / 180.0)
+        cdef bint free_node
+        if not 60.0 <= limit < 180.0:
+            raise ValueError("limit must be from 60 to 180 degrees")
+        if sweeps <= 0 or first_free >= self.nv:
+            return 0
+        if _init_scratch(&scratch) != 0:
+            raise MemoryError()
+        seen = <unsigned char*>calloc(self.nv, 1)
+        candidates = <int*>malloc(self.nv * sizeof(int))
+        if seen == NULL or candidates == NULL:
+            free(seen)
+            free(candidates)
+            _free_scratch(&scratch)
+            raise MemoryError()
+        try:
+            with nogil:
+                # Only the corners of cells above the limit can gain: one pass over the
+                # cells finds them (a dot product a corner), in cell order.
+                for t in range(self.nt):
+                    if (self.tf[t] & (T_DEAD | T_OUTSIDE)) or self.is_ghost(t):
+                        continue
+                    for k in range(3):
+                        if self.wider_than(t, k, cos_limit):
+                            for j in range(3):
+                                c = self.tv[3 * t + j]
+                                if c >= first_free and not seen[c]:
+                                    seen[c] = 1
+                                    candidates[n_candidates] = c
+                                    n_candidates += 1
+                            break
+                for sweep in range(sweeps):
+                    for j in range(n_candidates):
+                        v = candidates[j]
+                        if self.vtri[v] < 0:
+                            continue
+                        n_ring = self.fan_quality(v, &scratch, cos_limit, &before, &before_cos,
+                                                  &before_low)
+                        if n_ring < 0:
+                            break
+                        if n_ring < 3 or before == 0.0:
+                            continue
+                        n_ring = self.ring_of(v, &scratch)
+                        free_node = True
+                        x = 0.0
+                        y = 0.0
+                        for i in range(n_ring):
+                            t = scratch.fan[i]
+                            k = 0 if self.tv[3 * t] == v else (1 if self.tv[3 * t + 1] == v else 2)
+                            if (self.tf[t] & (T_PROTECTED | T_OUTSIDE)) or \
+                                    self.tc[3 * t + nxt(k)] != 0 or self.tc[3 * t + prv(k)] != 0:
+                                free_node = False
+                                break
+                            x += self.xy[2 * scratch.ring[i]]
+                            y += self.xy[2 * scratch.ring[i] + 1]
+                        if not free_node:
+                            continue
+                        x /= n_ring
+                        y /= n_ring
+                        # Every cell (v, a, b) must keep the new place on the left of a -> b.
+                        for i in range(n_ring):
+                            t = scratch.fan[i]
+                            k = 0 if self.tv[3 * t] == v else (1 if self.tv[3 * t + 1] == v else 2)
+                            a = self.tv[3 * t + nxt(k)]
+                            b = self.tv[3 * t + prv(k)]
+                            if self.orient_p(a, b, x, y) <= 0.0:
+                                free_node = False
+                                break
+                        if not free_node:
+                            continue
+                        ox = self.xy[2 * v]
+                        oy = self.xy[2 * v + 1]
+                        self.xy[2 * v] = x
+                        self.xy[2 * v + 1] = y
+                        self.fan_quality(v, &scratch, cos_limit, &after, &after_cos, &after_low)
+                        if not (after < before and after_cos <= max(before_cos, cos_kept)
+                                and after_low >= min(before_low, cos_worst)):
+                            self.xy[2 * v] = ox
+                            self.xy[2 * v + 1] = oy
+                            continue
+                        moved += 1
+            return moved
+        finally:
+            free(seen)
+            free(candidates)
             _free_scratch(&scratch)
 
     def remove_flat_corners(self, double limit, int first_free):
