@@ -176,3 +176,37 @@ def test_a_lost_worker_job_runs_again_on_another(client, pid_dir, workers):
     assert (pid_dir / "rqorphan").exists(), "the job ran again"
     survivor = next(w for w in workers if w.pid != worker)
     assert survivor.process.poll() is None
+
+
+def test_a_job_that_ends_wakes_every_server_waiting_for_it_through_redis(tmp_path):
+    # Every script that ends a job publishes its id; each server's listener wakes its own
+    # waiters at once instead of at their next poll. A job cancelled while queued (no worker
+    # here) ends in the cancel script, which does not tell the local waiters itself.
+    from service.queue._rq import RQJobQueue
+    from service.settings import Settings
+
+    name = f"frodtest-ends-{uuid.uuid4().hex[:12]}"
+    queue = RQJobQueue(Settings(backend="rq", redis_url=REDIS_URL, redis_namespace=name,
+                                data_dir=tmp_path))
+    queue.start()
+    woken: list[tuple[str, dict]] = []
+    queue._notify = lambda job_id, **details: woken.append((job_id, details))
+    try:
+        connection = redis.Redis.from_url(REDIS_URL)
+        deadline = time.monotonic() + 5
+        while connection.pubsub_numsub(f"{name}:ended")[0][1] < 1:   # the listener is there
+            assert time.monotonic() < deadline, "the listener did not subscribe"
+            time.sleep(0.01)
+        job = queue.submit(square_geometry(), "frod", principal="anonymous").job
+        assert queue.cancel(job.id, "anonymous").status == "canceled"
+        deadline = time.monotonic() + 5
+        while (job.id, {"ended": True}) not in woken and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert (job.id, {"ended": True}) in woken
+    finally:
+        queue.stop()
+        connection = redis.Redis.from_url(REDIS_URL)
+        keys = list(connection.scan_iter(match=f"*{name}*", count=1000))
+        if keys:
+            connection.delete(*keys)
+    assert not queue._listener.is_alive()

@@ -86,6 +86,7 @@ local function finish(p, id, status, now, error_json, result_json, progress_json
       end
     end
   end
+  redis.call('PUBLISH', p .. 'ended', id)
 end
 """
 
@@ -433,6 +434,7 @@ class RQJobQueue(JobQueue):
         self.rq_queue: Any = None
         self._stop = threading.Event()
         self._janitor: threading.Thread | None = None
+        self._listener: threading.Thread | None = None
 
     def start(self) -> None:
         self.redis = _connect(self.settings.redis_url)
@@ -442,11 +444,15 @@ class RQJobQueue(JobQueue):
         self._janitor = threading.Thread(target=self._watch_leases, name="frod-rq-janitor",
                                          daemon=True)
         self._janitor.start()
+        self._listener = threading.Thread(target=self._listen_for_ends,
+                                          name="frod-rq-ended", daemon=True)
+        self._listener.start()
 
     def stop(self) -> None:
         self._stop.set()
-        if self._janitor is not None:
-            self._janitor.join(timeout=5)
+        for thread in (self._janitor, self._listener):
+            if thread is not None:
+                thread.join(timeout=5)
         if self.redis is not None:
             self.redis.close()
 
@@ -552,6 +558,37 @@ class RQJobQueue(JobQueue):
         alive = self._janitor is not None and self._janitor.is_alive()
         checks["janitor"] = "ok" if alive else "not running"
         return checks
+
+    #: How long the listener waits for a message before it looks whether to stop.
+    listen_timeout_s = 0.5
+
+    def _listen_for_ends(self) -> None:
+        """Wake this server's waiters as soon as a job ends anywhere: every script that ends a
+        job publishes its id on ``<namespace>:ended``. Waiters otherwise look every
+        :attr:`poll_interval_s` (0.1 s), half of which a ``Prefer: wait`` submission lost on
+        average; they still do while Redis is unreachable or the subscription is lost."""
+        channel = f"{self.namespace}:ended"
+        while not self._stop.is_set():
+            pubsub = None
+            try:
+                pubsub = self.redis.pubsub(ignore_subscribe_messages=True)
+                pubsub.subscribe(channel)
+                while not self._stop.is_set():
+                    message = pubsub.get_message(timeout=self.listen_timeout_s)
+                    if message is not None and message.get("type") == "message":
+                        self._notify(_RedisJobs._text(message["data"]), ended=True)
+            except (RedisConnectionError, RedisTimeoutError, OSError) as exc:
+                _log.debug("job-end subscription lost (%s); waiters poll meanwhile", exc)
+                self._stop.wait(1.0)
+            except Exception:  # noqa: BLE001 - the waiters' own polls still work
+                _log.exception("job-end subscription failed; waiters poll meanwhile")
+                self._stop.wait(1.0)
+            finally:
+                if pubsub is not None:
+                    try:
+                        pubsub.close()
+                    except Exception:  # noqa: BLE001 - closing a broken connection
+                        pass
 
     # Recovery ---------------------------------------------------------------------------------
     def _watch_leases(self) -> None:
