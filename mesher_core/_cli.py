@@ -48,7 +48,8 @@ def _mesh_command(args: argparse.Namespace) -> int:
     bar = _ProgressBar(sys.stderr)
     try:
         geometry = mc.load_geometry(args.geometry)
-        mesh = mc.generate(geometry, engine=args.engine, progress=bar)
+        mesh = mc.generate(geometry, engine=args.engine, progress=bar,
+                           max_triangles=args.max_triangles)
     except FileNotFoundError:
         bar.close()
         print(f"frod: {args.geometry}: no such file", file=sys.stderr)
@@ -57,6 +58,13 @@ def _mesh_command(args: argparse.Namespace) -> int:
         bar.close()
         print(f"frod: {args.geometry}: {exc}", file=sys.stderr)
         return 2
+    except MemoryError:
+        # A layer law over a finely spaced wall can ask for tens of millions of wedges.
+        bar.close()
+        print(f"frod: {args.geometry}: ran out of memory while meshing; coarsen the boundary "
+              "spacing, or pass --max-triangles to stop at once when the mesh would be larger",
+              file=sys.stderr)
+        return 1
     bar.close()
     mc.write_mesh(mesh, args.output, fmt)
     if args.report:
@@ -68,6 +76,16 @@ def _mesh_command(args: argparse.Namespace) -> int:
 
         write_preview_svg(mesh, args.preview)
     return 0
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError("must be at least 1")
+    return value
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -83,6 +101,10 @@ def _parser() -> argparse.ArgumentParser:
     mesh.add_argument("--engine", choices=["frod", "triangle"], default="frod")
     mesh.add_argument("--report", help="write the quality report (JSON) here")
     mesh.add_argument("--preview", help="also write an SVG picture of the mesh here")
+    mesh.add_argument("--max-triangles", type=_positive_int, metavar="N",
+                      help="fail (exit code 2) instead of making a mesh of more than N "
+                           "triangles; the stretched layers are estimated before they are "
+                           "built (default: no limit)")
     sub.add_parser("serve", help="run the HTTP service", add_help=False)
     sub.add_parser("worker", help="run a distributed-queue worker", add_help=False)
     return parser

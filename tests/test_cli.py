@@ -71,6 +71,31 @@ def test_bad_geometry_is_one_line_and_exit_code_2(tmp_path, naca):
     assert not (tmp_path / "x.msh").exists()
 
 
+def test_max_triangles_stops_a_mesh_that_would_be_larger(tmp_path, naca):
+    result = run("mesh", naca, "-o", tmp_path / "x.msh", "--max-triangles", "1000")
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "limit of 1000" in lines[0], result.stderr
+    assert not (tmp_path / "x.msh").exists()
+    assert run("mesh", naca, "-o", tmp_path / "y.msh", "--max-triangles", "0").returncode == 2
+    assert run("mesh", naca, "-o", tmp_path / "y.msh", "--max-triangles", "1000000"
+               ).returncode == 0
+
+
+def test_running_out_of_memory_is_one_line_and_exit_code_1(tmp_path, naca, monkeypatch,
+                                                           capsys):
+    from mesher_core import _cli
+
+    def exhausted(*args, **kwargs):
+        raise MemoryError("triangulation kernel ran out of memory")
+
+    monkeypatch.setattr(mc, "generate", exhausted)
+    assert _cli.main(["mesh", str(naca), "-o", str(tmp_path / "x.msh")]) == 1
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and "out of memory" in lines[0] and "--max-triangles" in lines[0]
+    assert not (tmp_path / "x.msh").exists()
+
+
 @pytest.mark.parametrize("args, needle", [
     (["mesh", "missing.json", "-o", "x.msh"], "no such file"),
     (["mesh", "{geometry}", "-o", "x.unknown"], "extension"),
