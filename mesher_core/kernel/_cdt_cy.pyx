@@ -1428,6 +1428,8 @@ cdef class Triangulation:
                         if n_ring < 3 or before == 0.0:
                             continue
                         n_ring = self.ring_of(v, &scratch)
+                        if n_ring < 3:
+                            continue
                         free_node = True
                         x = 0.0
                         y = 0.0
