@@ -30,10 +30,12 @@ MAX_RESTARTS = 8
 
 
 def smooth_isotropic_nodes(tri, first_free: int, sweeps: int) -> int:
-    """Sweeps of smart Laplacian smoothing over the isotropic interior nodes (ids from
-    ``first_free`` on): a node moves to its neighbours' centroid only where its cells get
-    better (:meth:`Triangulation.smooth_nodes`). Boundary, constrained and wedge nodes never
-    move. Returns the number of moves."""
+    """Sweeps of smart Laplacian smoothing over the interior nodes with ids from
+    ``first_free`` on: a node moves to its neighbours' centroid only where its cells get
+    better (:meth:`Triangulation.smooth_nodes`). Boundary and constrained nodes never move, nor
+    does any corner of a protected wedge: of the layers, only the top nodes of the reopened
+    outermost row may (at a sharp trailing edge, where the wall's layer and the wake's meet,
+    such a node left a 144-degree cell). Returns the number of moves."""
     if sweeps <= 0:
         return 0
     return tri.smooth_nodes(first_free, sweeps)
@@ -188,7 +190,7 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
     # the smoothing: it never makes a node's worst cell worse, so it keeps what this fixed.
     flat_corners = remove_flat_corners(tri, graph.points.shape[0])
     lap("relief")
-    smoothed = smooth_isotropic_nodes(tri, n_before_rows, smoothing_sweeps)
+    smoothed = smooth_isotropic_nodes(tri, graph.points.shape[0], smoothing_sweeps)
     if smoothing_sweeps:
         lap("smoothing")
     slots = tri.triangle_ids()

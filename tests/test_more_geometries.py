@@ -201,6 +201,11 @@ SWEEP_CASES = {
     # four elements 0.01 apart, layers at AR 10: flat cells in the slots between the layers'
     # outermost wedges (140.0); 129.8
     "four-element-gap0.01-ns": (135.0, 0.0),
+    # NACA0012 of 800 points with a wake, layers at AR 1000 (175k triangles): where the wall's
+    # layer and the wake's meet at the sharp trailing edge, a top node of the reopened
+    # outermost row sat just under the line of its neighbours (144.3 degrees); smoothing
+    # moves such nodes too now: 126.5
+    "naca0012-wake-ar1000-fine-te": (130.0, 0.0),
     # an RAE 2822-like supercritical aerofoil without layers: the background's slivers fanning
     # out from the sharp trailing edge carried its spacing (faces of 1.6e-5) along the concave
     # lower surface, and the cells on its faces (1e-4), 4 times finer, came out at 139.0

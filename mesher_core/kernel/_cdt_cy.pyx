@@ -1403,9 +1403,11 @@ cdef class Triangulation:
         try:
             with nogil:
                 # Only the corners of cells above the limit can gain: one pass over the
-                # cells finds them (a dot product a corner), in cell order.
+                # cells finds them (a dot product a corner), in cell order. Protected wedges
+                # (right-angled, give or take a rounding) nominate none: none of their
+                # corners may move.
                 for t in range(self.nt):
-                    if (self.tf[t] & (T_DEAD | T_OUTSIDE)) or self.is_ghost(t):
+                    if (self.tf[t] & (T_DEAD | T_OUTSIDE | T_PROTECTED)) or self.is_ghost(t):
                         continue
                     for k in range(3):
                         if self.wider_than(t, k, cos_limit):
@@ -1421,13 +1423,9 @@ cdef class Triangulation:
                         v = candidates[j]
                         if self.vtri[v] < 0:
                             continue
-                        n_ring = self.fan_quality(v, &scratch, cos_limit, &before, &before_cos,
-                                                  &before_low)
+                        n_ring = self.ring_of(v, &scratch)
                         if n_ring < 0:
                             break
-                        if n_ring < 3 or before == 0.0:
-                            continue
-                        n_ring = self.ring_of(v, &scratch)
                         if n_ring < 3:
                             continue
                         free_node = True
@@ -1443,6 +1441,11 @@ cdef class Triangulation:
                             x += self.xy[2 * scratch.ring[i]]
                             y += self.xy[2 * scratch.ring[i] + 1]
                         if not free_node:
+                            continue
+                        # (fan_quality walks the same fan again: the ring stays as it is)
+                        self.fan_quality(v, &scratch, cos_limit, &before, &before_cos,
+                                         &before_low)
+                        if before == 0.0:
                             continue
                         x /= n_ring
                         y /= n_ring
