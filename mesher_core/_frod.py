@@ -36,8 +36,6 @@ def smooth_isotropic_nodes(tri, first_free: int, sweeps: int) -> int:
     does any corner of a protected wedge: of the layers, only the top nodes of the reopened
     outermost row may (at a sharp trailing edge, where the wall's layer and the wake's meet,
     such a node left a 144-degree cell). Returns the number of moves."""
-    if sweeps <= 0:
-        return 0
     return tri.smooth_nodes(first_free, sweeps)
 
 
@@ -193,6 +191,8 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
     smoothed = smooth_isotropic_nodes(tri, graph.points.shape[0], smoothing_sweeps)
     if smoothing_sweeps:
         lap("smoothing")
+    # Read again even when nothing was removed: a refused removal put its node back into
+    # other slots.
     slots = tri.triangle_ids()
     triangles = tri.slot_vertices(slots)
     protected = (tri.flags(slots) & 2).astype(np.int8)

@@ -895,6 +895,17 @@ def test_interior_grid_vertices_are_removed_to_a_delaunay_triangulation(side: in
         assert_locally_delaunay(ExactPoints(tr.points()), tr.triangles())
 
 
+def _corner_angles(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """(n, 3) angles in degrees of the cells at their corners (plain NumPy)."""
+    p = points[cells]
+    out = []
+    for k in range(3):
+        u, w = p[:, (k + 1) % 3] - p[:, k], p[:, (k + 2) % 3] - p[:, k]
+        cos = (u * w).sum(1) / np.sqrt((u * u).sum(1) * (w * w).sum(1))
+        out.append(np.degrees(np.arccos(np.clip(cos, -1, 1))))
+    return np.column_stack(out)
+
+
 def _reference_star_excess(tr: Triangulation, v: int, vertices: list[int],
                            limit: float) -> tuple[float, float]:
     """What ``star_excess`` must return, from the triangle list (slow, plain NumPy)."""
@@ -906,22 +917,13 @@ def _reference_star_excess(tr: Triangulation, v: int, vertices: list[int],
             return np.empty((0, 3), dtype=np.int64)   # on the hull: no closed fan
         return cells[(cells == u).any(axis=1)]
 
-    def corner_angles(tris: np.ndarray) -> np.ndarray:
-        p = points[tris]
-        out = []
-        for k in range(3):
-            u, w = p[:, (k + 1) % 3] - p[:, k], p[:, (k + 2) % 3] - p[:, k]
-            cos = (u * w).sum(1) / np.sqrt((u * u).sum(1) * (w * w).sum(1))
-            out.append(np.degrees(np.arccos(np.clip(cos, -1, 1))))
-        return np.column_stack(out)
-
     region = [f for f in map(fan, vertices) if len(f)]
     star = fan(v)
     if not region or not len(star):
         return math.inf, 0.0
     unique = np.unique(np.sort(np.concatenate(region), axis=1), axis=0)
-    excess = np.maximum(corner_angles(unique).max(axis=1) - limit, 0.0)
-    return float((excess ** 2).sum()), float(corner_angles(star).min())
+    excess = np.maximum(_corner_angles(points, unique).max(axis=1) - limit, 0.0)
+    return float((excess ** 2).sum()), float(_corner_angles(points, star).min())
 
 
 @KERNEL_SETTINGS
@@ -943,13 +945,7 @@ def test_star_excess_matches_the_cells_around_the_vertices(seed: int, limit: flo
 
 
 def _total_excess(tr: Triangulation, limit: float) -> float:
-    points, cells = tr.points(), tr.triangles()
-    p = points[cells]
-    largest = np.zeros(len(cells))
-    for k in range(3):
-        u, w = p[:, (k + 1) % 3] - p[:, k], p[:, (k + 2) % 3] - p[:, k]
-        cos = (u * w).sum(1) / np.sqrt((u * u).sum(1) * (w * w).sum(1))
-        largest = np.maximum(largest, np.degrees(np.arccos(np.clip(cos, -1, 1))))
+    largest = _corner_angles(tr.points(), tr.triangles()).max(axis=1)
     return float((np.maximum(largest - limit, 0.0) ** 2).sum())
 
 

@@ -103,11 +103,12 @@ cdef class Triangulation:
     cdef double corner_angle(self, int t, int k) noexcept nogil
     cdef bint wider_than(self, int t, int k, double cos_limit) noexcept nogil
     cdef int closed_fan(self, int v, int* out, int cap) noexcept nogil
+    cdef int scratch_fan(self, int v, FanScratch* scratch) noexcept nogil
     cdef int region_excess(self, const int* verts, int n_verts, double limit,
                            FanScratch* scratch, double* excess) noexcept nogil
     cdef int ring_of(self, int v, FanScratch* scratch) noexcept nogil
-    cdef int fan_quality(self, int v, FanScratch* scratch, double cos_limit, double* excess,
-                         double* widest_cos, double* lowest_cos) noexcept nogil
+    cdef void fan_quality(self, const int* fan, int n_fan, double cos_limit, double* excess,
+                          double* widest_cos, double* lowest_cos) noexcept nogil
     cdef int new_triangle(self) noexcept nogil
     cdef void free_triangle(self, int t) noexcept nogil
     cdef int reserve_vertices(self, int n) noexcept nogil

@@ -1233,6 +1233,15 @@ cdef class Triangulation:
                 break
         return n if n >= 3 else 0
 
+    cdef int scratch_fan(self, int v, FanScratch* scratch) noexcept nogil:
+        """:meth:`closed_fan` of v into ``scratch.fan``, grown as needed; the count, or -1
+        out of memory."""
+        cdef int n_fan
+        while True:
+            n_fan = self.closed_fan(v, scratch.fan, scratch.cap)
+            if n_fan >= 0 or _grow_scratch(scratch) != 0:
+                return n_fan
+
     cdef int region_excess(self, const int* verts, int n_verts, double limit,
                            FanScratch* scratch, double* excess) noexcept nogil:
         """Add to ``excess`` the squared degrees by which each cell touching one of ``verts``
@@ -1242,12 +1251,9 @@ cdef class Triangulation:
         cdef double largest, angle
         cdef bint seen
         for r in range(n_verts):
-            while True:
-                n_fan = self.closed_fan(verts[r], scratch.fan, scratch.cap)
-                if n_fan >= 0:
-                    break
-                if _grow_scratch(scratch) != 0:
-                    return -1
+            n_fan = self.scratch_fan(verts[r], scratch)
+            if n_fan < 0:
+                return -1
             for i in range(n_fan):
                 t = scratch.fan[i]
                 seen = False
@@ -1273,13 +1279,7 @@ cdef class Triangulation:
     cdef int ring_of(self, int v, FanScratch* scratch) noexcept nogil:
         """Write v's neighbours, counter-clockwise, into ``scratch.ring``; their count (0 on
         the hull or below three), or -1 out of memory."""
-        cdef int n_fan, i, t, k
-        while True:
-            n_fan = self.closed_fan(v, scratch.fan, scratch.cap)
-            if n_fan >= 0:
-                break
-            if _grow_scratch(scratch) != 0:
-                return -1
+        cdef int n_fan = self.scratch_fan(v, scratch), i, t, k
         for i in range(n_fan):
             t = scratch.fan[i]
             k = 0 if self.tv[3 * t] == v else (1 if self.tv[3 * t + 1] == v else 2)
@@ -1308,7 +1308,7 @@ cdef class Triangulation:
             for r in range(ids.shape[0]):
                 verts[r] = <int>ids[r]
             n_cells = self.region_excess(verts, <int>ids.shape[0], limit, &scratch, &excess)
-            n_fan = self.ring_of(v, &scratch) if n_cells >= 0 else -1
+            n_fan = self.scratch_fan(v, &scratch) if n_cells >= 0 else -1
             if n_fan < 0:
                 raise MemoryError()
             if n_cells == 0 or n_fan == 0:
@@ -1323,27 +1323,20 @@ cdef class Triangulation:
             free(verts)
             _free_scratch(&scratch)
 
-    cdef int fan_quality(self, int v, FanScratch* scratch, double cos_limit, double* excess,
-                         double* widest_cos, double* lowest_cos) noexcept nogil:
-        """How far v's cells open beyond the angle whose cosine is ``cos_limit``: the sum of
-        squares of (``cos_limit`` - the cosine of each cell's largest angle) where positive,
-        and the largest and smallest cosines among all their angles (those of the smallest
-        and the largest angle); the number of cells (0 on the hull), or -1 out of memory.
-        Cosines, not angles: a smoothing sweep judges every node, and an arc cosine costs
-        more than the rest of the judging."""
-        cdef int n_fan, i, k, t
+    cdef void fan_quality(self, const int* fan, int n_fan, double cos_limit, double* excess,
+                          double* widest_cos, double* lowest_cos) noexcept nogil:
+        """How far the cells ``fan[:n_fan]`` open beyond the angle whose cosine is
+        ``cos_limit``: the sum of squares of (``cos_limit`` - the cosine of each cell's largest
+        angle) where positive, and the largest and smallest cosines among all their angles
+        (those of the smallest and the largest angle). Cosines, not angles: a smoothing sweep
+        judges every node, and an arc cosine costs more than the rest of the judging."""
+        cdef int i, k, t
         cdef double lowest, c
-        while True:
-            n_fan = self.closed_fan(v, scratch.fan, scratch.cap)
-            if n_fan >= 0:
-                break
-            if _grow_scratch(scratch) != 0:
-                return -1
         excess[0] = 0.0
         widest_cos[0] = -1.0
         lowest_cos[0] = 1.0
         for i in range(n_fan):
-            t = scratch.fan[i]
+            t = fan[i]
             lowest = 1.0
             for k in range(3):
                 c = self.corner_cos(t, k)
@@ -1355,7 +1348,6 @@ cdef class Triangulation:
                 excess[0] += (cos_limit - lowest) * (cos_limit - lowest)
             if lowest < lowest_cos[0]:
                 lowest_cos[0] = lowest
-        return n_fan
 
     def smooth_nodes(self, int first_free, int sweeps, double limit=90.0,
                      double min_angle_kept=20.0, double worst_kept=100.0):
@@ -1442,8 +1434,7 @@ cdef class Triangulation:
                             y += self.xy[2 * scratch.ring[i] + 1]
                         if not free_node:
                             continue
-                        # (fan_quality walks the same fan again: the ring stays as it is)
-                        self.fan_quality(v, &scratch, cos_limit, &before, &before_cos,
+                        self.fan_quality(scratch.fan, n_ring, cos_limit, &before, &before_cos,
                                          &before_low)
                         if before == 0.0:
                             continue
@@ -1464,7 +1455,9 @@ cdef class Triangulation:
                         oy = self.xy[2 * v + 1]
                         self.xy[2 * v] = x
                         self.xy[2 * v + 1] = y
-                        self.fan_quality(v, &scratch, cos_limit, &after, &after_cos, &after_low)
+                        # the same cells: a move flips no edge
+                        self.fan_quality(scratch.fan, n_ring, cos_limit, &after, &after_cos,
+                                         &after_low)
                         if not (after < before and after_cos <= max(before_cos, cos_kept)
                                 and after_low >= min(before_low, cos_worst)):
                             self.xy[2 * v] = ox
