@@ -13,6 +13,8 @@ import json
 import re
 from typing import Any
 
+import orjson
+
 from .problems import Problem
 
 __all__ = ["count_points", "parse_geometry_body"]
@@ -51,6 +53,22 @@ def _brackets_balance(body: bytes) -> bool:
     return (body.count(b"[") == body.count(b"]")) and (body.count(b"{") == body.count(b"}"))
 
 
+def _parse_refused_body(body: bytes) -> Any:
+    """Parse with json a body orjson refused: the document, or the Problem that says why."""
+    try:
+        return json.loads(body, parse_constant=_reject_constant)
+    except RecursionError as exc:
+        if _brackets_balance(body):
+            raise Problem(422, "json-too-deep", "The body nests arrays or objects deeper than "
+                          "this server reads; a geometry needs four levels.",
+                          title="JSON nested too deeply") from None
+        raise Problem(400, "malformed-json", "The body is not valid JSON: it opens arrays or "
+                      "objects it never closes.", title="Malformed JSON") from exc
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise Problem(400, "malformed-json", f"The body is not valid JSON: {exc}.",
+                      title="Malformed JSON") from exc
+
+
 def parse_geometry_body(body: bytes, *, max_points: int) -> dict[str, Any]:
     """The JSON object of a geometry submission.
 
@@ -74,7 +92,7 @@ def parse_geometry_body(body: bytes, *, max_points: int) -> dict[str, Any]:
         points than ``max_points``, or more JSON values than such a geometry can have) and 422
         ``geometry-invalid`` (not a JSON object).
     """
-    points = sum(1 for _ in _POINT.finditer(body))
+    points = len(_POINT.findall(body))
     if points > max_points:
         raise _too_large(max_points, f"The geometry has {points} points; this server takes at "
                          f"most {max_points}.", points=points)
@@ -83,17 +101,12 @@ def parse_geometry_body(body: bytes, *, max_points: int) -> dict[str, Any]:
         raise _too_large(max_points, f"The body holds about {values} JSON values, more than a "
                          f"geometry of at most {max_points} points can have.")
     try:
-        document = json.loads(body, parse_constant=_reject_constant)
-    except RecursionError as exc:
-        if _brackets_balance(body):
-            raise Problem(422, "json-too-deep", "The body nests arrays or objects deeper than "
-                          "this server reads; a geometry needs four levels.",
-                          title="JSON nested too deeply") from None
-        raise Problem(400, "malformed-json", "The body is not valid JSON: it opens arrays or "
-                      "objects it never closes.", title="Malformed JSON") from exc
-    except (UnicodeDecodeError, ValueError) as exc:
-        raise Problem(400, "malformed-json", f"The body is not valid JSON: {exc}.",
-                      title="Malformed JSON") from exc
+        # orjson reads a valid document three times faster than json; what it refuses is read
+        # again by json, whose errors name the fault (and which keeps the diagnosis of a
+        # number beyond the double range to the mesher's loader, which names its point).
+        document = orjson.loads(body)
+    except orjson.JSONDecodeError:
+        document = _parse_refused_body(body)
     if not isinstance(document, dict):
         raise Problem(422, "geometry-invalid", "The body must be a JSON object, a "
                       "frod.geometry/1 document.", title="Invalid geometry", pointer="",

@@ -190,6 +190,14 @@ def test_embedded_damaged_download_cache_is_rebuilt_never_served(tmp_path):
             assert again.status_code == 200 and again.content == first.content
             cached.unlink()
             assert client.get(job["links"]["mesh"]["vtk"]).content == first.content
+            # The MSH 4.1 file the job wrote: once verified, its digest is remembered with the
+            # file's stat signature; a change in place, of the same size, is still noticed.
+            msh = client.get(job["links"]["mesh"]["msh41"])
+            assert client.get(job["links"]["mesh"]["msh41"]).content == msh.content
+            written = cached.with_name("mesh.msh41")
+            time.sleep(0.05)  # past the file system's timestamp granularity
+            written.write_bytes(written.read_bytes().replace(b"$Nodes", b"$N0des", 1))
+            assert client.get(job["links"]["mesh"]["msh41"]).content == msh.content
             # The quality report is measured once, kept the same way, and rebuilt if damaged.
             report = client.get(job["links"]["report"])
             assert report.status_code == 200 and report.json()["counts"]["triangles"] > 0

@@ -264,11 +264,52 @@ def _sha256_of(path: Path) -> str:
     return digest.hexdigest()
 
 
-def _matches_checksum_file(path: Path, checksum_file: Path) -> bool:
+class _VerifiedDigests:
+    """SHA-256 digests of result files this process has read, by path, with the ``stat``
+    signature each had then.
+
+    Every download checks its file against the checksum recorded for it; hashing the same
+    unchanged file again was a tenth of the server's CPU time per job. A file is hashed again
+    whenever its inode, size, modification or change time differs from when it was hashed: a
+    file replaced (every writer here renames a new file over it) or written to in place
+    changes its change time, which no one but the kernel sets. A new server process starts
+    with nothing remembered, so files damaged while it was down are always hashed.
+    """
+
+    def __init__(self, limit: int = 4096) -> None:
+        self._limit = limit
+        self._known: dict[str, tuple[tuple[int, int, int, int], str]] = {}
+        self._lock = threading.Lock()
+
+    def sha256(self, path: Path) -> str:
+        """The SHA-256 of the file at ``path`` (FileNotFoundError if there is none)."""
+        key = str(path)
+        signature = self._signature(path)
+        with self._lock:
+            known = self._known.get(key)
+        if known is not None and known[0] == signature:
+            return known[1]
+        digest = _sha256_of(path)
+        if self._signature(path) == signature:  # not replaced while it was being read
+            with self._lock:
+                if len(self._known) >= self._limit:
+                    self._known.pop(next(iter(self._known)))
+                self._known[key] = (signature, digest)
+        return digest
+
+    @staticmethod
+    def _signature(path: Path) -> tuple[int, int, int, int]:
+        status = os.stat(path)
+        return (status.st_ino, status.st_size, status.st_mtime_ns, status.st_ctime_ns)
+
+
+def _matches_checksum_file(path: Path, checksum_file: Path,
+                           digests: _VerifiedDigests | None = None) -> bool:
     """Whether ``path`` exists and its SHA-256 is the one ``checksum_file`` holds."""
     try:
         expected = checksum_file.read_text(encoding="ascii").strip()
-        return bool(expected) and _sha256_of(path) == expected
+        actual = digests.sha256(path) if digests is not None else _sha256_of(path)
+        return bool(expected) and actual == expected
     except (FileNotFoundError, UnicodeDecodeError):
         return False
 
@@ -322,6 +363,7 @@ class JobQueue(abc.ABC):
     def __init__(self, settings: Settings) -> None:
         self.settings = settings
         self._convert_lock = threading.Lock()
+        self._digests = _VerifiedDigests()
         self._waiters: dict[str, set[_Waiter]] = {}
         self._waiters_lock = threading.Lock()
         self._open_streams = 0
@@ -553,7 +595,7 @@ class JobQueue(abc.ABC):
             # recorded; otherwise it is written again from the verified mesh, as a cached one.
             target = self._cache_dir(job.id) / f"mesh.{fmt}"
             try:
-                if _sha256_of(target) == written_by_job["sha256"]:
+                if self._digests.sha256(target) == written_by_job["sha256"]:
                     return target
             except FileNotFoundError:
                 pass
@@ -568,12 +610,12 @@ class JobQueue(abc.ABC):
         time (and again whenever the kept copy fails the checksum kept beside it)."""
         target = self._cache_dir(job.id) / name
         checksum_file = target.with_name(target.name + ".sha256")
-        if _matches_checksum_file(target, checksum_file):
+        if _matches_checksum_file(target, checksum_file, self._digests):
             return target
         # One at a time: they are CPU bound, and two requests for the same file should not
         # both pay for it.
         with self._convert_lock:
-            if _matches_checksum_file(target, checksum_file):
+            if _matches_checksum_file(target, checksum_file, self._digests):
                 return target
             try:
                 _write_with_checksum(write, target, checksum_file)
