@@ -7,12 +7,13 @@ generate(geometry, engine=...)   mesh it: ``"frod"`` (default) or the ``"triangl
 quality(mesh, tolerance)         quality report and the paper's certificate
 write_mesh(mesh, target, fmt)    Gmsh MSH 4.1/2.2, VTK (.vtu/.vtk), JSON
 Mesh, Geometry                   the immutable data models
-MesherError and subclasses       see :mod:`mesher_core._exceptions`
+MesherError and subclasses       see :mod:`mesher_core._exceptions` (also LargeMeshWarning)
 """
 
 from ._exceptions import (
     EngineUnavailable,
     GeometryError,
+    LargeMeshWarning,
     MesherError,
     MeshingCancelled,
     MeshLimitExceeded,
@@ -32,6 +33,7 @@ __all__ = [
     "FORMATS",
     "Geometry",
     "GeometryError",
+    "LargeMeshWarning",
     "Layers",
     "Mesh",
     "MesherError",

@@ -7,6 +7,7 @@ import json
 import os
 import sys
 import time
+import warnings
 
 __all__ = ["main"]
 
@@ -46,6 +47,15 @@ def _mesh_command(args: argparse.Namespace) -> int:
         print(f"frod: {exc}", file=sys.stderr)
         return 2
     bar = _ProgressBar(sys.stderr)
+
+    def say_large(message, category, *rest, **options) -> None:
+        if issubclass(category, mc.LargeMeshWarning):
+            text = str(message).replace("a max_triangles budget", "--max-triangles N")
+            print(f"frod: {args.geometry}: warning: {text}", file=sys.stderr, flush=True)
+        else:
+            shown(message, category, *rest, **options)
+
+    shown, warnings.showwarning = warnings.showwarning, say_large
     try:
         geometry = mc.load_geometry(args.geometry)
         mesh = mc.generate(geometry, engine=args.engine, progress=bar,
@@ -65,6 +75,8 @@ def _mesh_command(args: argparse.Namespace) -> int:
               "spacing, or pass --max-triangles to stop at once when the mesh would be larger",
               file=sys.stderr)
         return 1
+    finally:
+        warnings.showwarning = shown
     bar.close()
     mc.write_mesh(mesh, args.output, fmt)
     if args.report:

@@ -9,6 +9,9 @@ The hierarchy::
     ├── MeshingCancelled        the caller asked the mesher to stop
     └── EngineUnavailable       the requested engine (e.g. the optional ``triangle``) is not installed
 
+    LargeMeshWarning            (a ``UserWarning``) the geometry asks for a very large mesh, and no
+                                ``max_triangles`` budget was given to stop it
+
 Callers at the edge (the command line, the HTTP service) catch :class:`MesherError`
 and turn it into a one-line message or a problem document; anything else is a bug.
 """
@@ -22,7 +25,13 @@ __all__ = [
     "MeshLimitExceeded",
     "MeshingCancelled",
     "EngineUnavailable",
+    "LargeMeshWarning",
+    "LARGE_MESH_TRIANGLES",
 ]
+
+#: Estimated size above which a mesh made without a ``max_triangles`` budget is warned about
+#: (:class:`LargeMeshWarning`): about a minute of meshing and 2 GB on a laptop.
+LARGE_MESH_TRIANGLES = 10_000_000
 
 
 class MesherError(Exception):
@@ -75,3 +84,13 @@ class MeshingCancelled(MesherError):
 
 class EngineUnavailable(MesherError):
     """The requested meshing engine is not installed."""
+
+
+class LargeMeshWarning(UserWarning):
+    """The geometry asks for a mesh of more than :data:`LARGE_MESH_TRIANGLES` triangles.
+
+    Issued before the work starts, when no ``max_triangles`` budget was given: a stretched
+    layer law over a finely spaced wall can ask for tens of millions of wedges, which takes
+    minutes and gigabytes. The message says what the estimate comes from and what would
+    make it smaller.
+    """

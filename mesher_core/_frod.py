@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import time
+import warnings
 from typing import Callable
 
 import numpy as np
 
 from ._baseline import boundary_edges
-from ._exceptions import MeshingCancelled, MeshLimitExceeded
+from ._exceptions import (LARGE_MESH_TRIANGLES, LargeMeshWarning, MeshingCancelled,
+                          MeshLimitExceeded)
 from ._geometry import Geometry
 from ._initial import initial_triangulation
 from ._mesh import Mesh
@@ -106,13 +108,16 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
 
     background = build_background(geometry, exponent=spacing_exponent)
     lap("background")
-    if max_triangles is not None:
-        # a lower bound (the mean spacing of each background triangle overstates h): when
-        # even that is over budget, fail now instead of after the first rows
-        estimate = background.estimated_triangles()
-        if estimate > max_triangles:
-            raise MeshLimitExceeded(f"the mesh would need about {estimate:.3g} triangles, more "
-                                    f"than the limit of {max_triangles}")
+    # a lower bound (the mean spacing of each background triangle overstates h): when even
+    # that is over budget, fail now instead of after the first rows
+    estimate = background.estimated_triangles()
+    if max_triangles is not None and estimate > max_triangles:
+        raise MeshLimitExceeded(f"the mesh would need about {estimate:.3g} triangles, more "
+                                f"than the limit of {max_triangles}")
+    if max_triangles is None and estimate > LARGE_MESH_TRIANGLES:
+        warnings.warn(f"the boundary spacing asks for at least {estimate:.3g} triangles; "
+                      f"coarser boundary points make fewer, and a max_triangles budget stops "
+                      f"such a mesh at once", LargeMeshWarning, stacklevel=3)
     # The mesh starts from its own copy of the initial triangulation: the background keeps
     # its repair and rim nodes, which are spacing samples, not mesh nodes.
     tri, graph = initial_triangulation(geometry)

@@ -96,6 +96,27 @@ def test_running_out_of_memory_is_one_line_and_exit_code_1(tmp_path, naca, monke
     assert not (tmp_path / "x.msh").exists()
 
 
+def test_a_large_mesh_warning_is_one_line_naming_the_option(tmp_path, naca, monkeypatch,
+                                                           capsys):
+    import warnings
+
+    from mesher_core import _cli
+
+    real = mc.generate
+
+    def announced(*args, **kwargs):
+        warnings.warn("about 3.5e+07 triangles in the layers alone; a max_triangles budget "
+                      "stops such a mesh at once", mc.LargeMeshWarning, stacklevel=2)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(mc, "generate", announced)
+    assert _cli.main(["mesh", str(naca), "-o", str(tmp_path / "x.msh")]) == 0
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"frod: {naca}: warning: about 3.5e+07")
+    assert "--max-triangles N" in lines[0]
+    assert (tmp_path / "x.msh").exists()
+
+
 @pytest.mark.parametrize("args, needle", [
     (["mesh", "missing.json", "-o", "x.msh"], "no such file"),
     (["mesh", "{geometry}", "-o", "x.unknown"], "extension"),

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -249,3 +250,55 @@ def test_smoothing_leaves_the_wedges_alone(geometries):
         return np.unique(mesh.points[np.unique(cells)], axis=0)
 
     np.testing.assert_array_equal(wedge_nodes(smoothed), wedge_nodes(plain))
+
+
+# ------------------------------------------------------------------------------------------------
+# Very large meshes are announced before the work starts
+# ------------------------------------------------------------------------------------------------
+def _cylinder_in_box(n_cylinder: int, layers: dict | None = None) -> dict:
+    turn = np.linspace(0.0, 2.0 * np.pi, n_cylinder, endpoint=False)
+    document = {"format": "frod.geometry/1", "curves": [
+        {"name": "box", "kind": "farfield",
+         "points": [[-5.0, -5.0], [5.0, -5.0], [5.0, 5.0], [-5.0, 5.0]]},
+        {"name": "cylinder", "kind": "wall",
+         "points": np.column_stack([0.5 * np.cos(-turn), 0.5 * np.sin(-turn)]).tolist()}]}
+    if layers:
+        document["layers"] = layers
+    return document
+
+
+def test_a_layer_law_asking_for_tens_of_millions_of_wedges_warns_before_building_them():
+    # 4,000 wall nodes at AR 1000 over a thickness of 0.5: K = 4,400 layers, 35 million
+    # wedge triangles. As an error, the warning stops generate before the first row.
+    geometry = mc.load_geometry(_cylinder_in_box(4000, {"thickness": 0.5,
+                                                        "max_aspect_ratio": 1000}))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", mc.LargeMeshWarning)
+        with pytest.raises(mc.LargeMeshWarning,
+                           match=r"4405 layers .* about 3\.\d+e\+07 triangles"):
+            mc.generate(geometry)
+    # With a budget there is no warning: the budget refuses it at once.
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", mc.LargeMeshWarning)
+        with pytest.raises(mc.MeshLimitExceeded, match="stretched layers alone"):
+            mc.generate(geometry, max_triangles=1_000_000)
+
+
+def test_a_boundary_spacing_asking_for_hundreds_of_millions_of_triangles_warns_at_once():
+    side = np.linspace(0.0, 1.0, 10_001)[:-1]
+    square = np.concatenate([np.column_stack([side, np.zeros_like(side)]),
+                             np.column_stack([np.ones_like(side), side]),
+                             np.column_stack([1.0 - side, np.ones_like(side)]),
+                             np.column_stack([np.zeros_like(side), 1.0 - side])])
+    geometry = mc.load_geometry({"format": "frod.geometry/1", "curves": [
+        {"name": "square", "kind": "farfield", "points": square.tolist()}]})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", mc.LargeMeshWarning)
+        with pytest.raises(mc.LargeMeshWarning, match=r"at least [\d.]+e\+08 triangles"):
+            mc.generate(geometry)
+
+
+def test_an_ordinary_mesh_gives_no_large_mesh_warning(geometries):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", mc.LargeMeshWarning)
+        mc.generate(geometries["naca0012-wake-ns"])

@@ -11,11 +11,12 @@ layer's edge, the outermost row is reopened so the seam becomes Delaunay (``oute
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._exceptions import MeshLimitExceeded
+from .._exceptions import LARGE_MESH_TRIANGLES, LargeMeshWarning, MeshLimitExceeded
 from .._geometry import BoundaryGraph, Geometry
 from ..kernel._cdt_cy import Triangulation
 from ..background._spacing_cy import GRADIENT_LIMIT
@@ -202,12 +203,19 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
         return result
     strings = build_strings(geometry, graph, tri.triangles())
     result.strings = len(strings)
-    if max_triangles is not None:
-        wanted = 2 * law.n_layers * sum(len(s.nodes) for s in strings)
-        if wanted > max_triangles:
-            raise MeshLimitExceeded(f"the stretched layers alone would need about {wanted} "
-                                    f"triangles ({law.n_layers} layers), more than the limit of "
-                                    f"{max_triangles}")
+    wanted = 2 * law.n_layers * sum(len(s.nodes) for s in strings)
+    if max_triangles is not None and wanted > max_triangles:
+        raise MeshLimitExceeded(f"the stretched layers alone would need about {wanted} "
+                                f"triangles ({law.n_layers} layers), more than the limit of "
+                                f"{max_triangles}")
+    if max_triangles is None and wanted > LARGE_MESH_TRIANGLES:
+        warnings.warn(
+            f"the layer law asks for {law.n_layers} layers on {wanted // (2 * law.n_layers)} "
+            f"wall and wake nodes, about {wanted:.3g} triangles in the layers alone (a layer "
+            f"{layers.thickness:g} thick whose first cell is the longest wall face, "
+            f"{longest:.3g}, over max_aspect_ratio {layers.max_aspect_ratio:g}). Longer wall "
+            f"faces, a thinner layer or a smaller max_aspect_ratio make fewer; a max_triangles "
+            f"budget stops such a mesh at once.", LargeMeshWarning, stacklevel=4)
     stretched_segment = np.isin(kinds[graph.segment_curve], ["wall", "wake"])
     fronts = []
     for s in strings:
