@@ -15,8 +15,8 @@ from ._geometry import Geometry
 from ._initial import initial_triangulation
 from ._mesh import Mesh
 from .background import build_background
-from .frontal import (CLOSE_ANGLE, MAX_CLOSING_ROWS, FrontalRows, relieve_obtuse_cells,
-                      remove_flat_corners, remove_spikes)
+from .frontal import (CLOSE_ANGLE, FLAT_CORNER_CLEANUP_ANGLE, MAX_CLOSING_ROWS, FrontalRows,
+                      relieve_obtuse_cells, remove_flat_corners, remove_spikes)
 from .wedges import build_wedges
 
 __all__ = ["frod_mesh", "MAX_ROWS", "MAX_RESTARTS", "SMOOTHING_SWEEPS"]
@@ -192,6 +192,10 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
     # them is one pass of the kernel over the cells, a few milliseconds per million. Before
     # the smoothing: it never makes a node's worst cell worse, so it keeps what this fixed.
     flat_corners = remove_flat_corners(tri, graph.points.shape[0])
+    # The worst first, then the milder ones, guarded so that none grows a worse cell (the
+    # first pass may trade mild cells for a better worst one).
+    flat_corners += remove_flat_corners(tri, graph.points.shape[0], FLAT_CORNER_CLEANUP_ANGLE,
+                                        keep_worst=True)
     lap("relief")
     smoothed = smooth_isotropic_nodes(tri, graph.points.shape[0], smoothing_sweeps)
     if smoothing_sweeps:

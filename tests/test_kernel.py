@@ -990,6 +990,26 @@ def test_removing_flat_corners_lowers_the_excess_and_keeps_a_delaunay_triangulat
         assert _total_excess(tr, limit) == pytest.approx(before)
 
 
+@KERNEL_SETTINGS
+@given(seed=seeds, limit=st.floats(100.0, 170.0))
+def test_guarded_flat_corner_removal_never_makes_the_worst_cell_worse(seed: int,
+                                                                     limit: float) -> None:
+    # Each kept removal leaves no cell around the node's neighbours with a larger angle than
+    # they had, and no other cell changes: the largest angle of the whole triangulation
+    # cannot grow, and the excess over the limit still drops with every removal.
+    rng = np.random.default_rng(seed)
+    points = np.concatenate([[[0, 0], [1, 0], [1, 1], [0, 1]], rng.random((30, 2))])
+    tr, ids = triangulate(points)
+    worst = _corner_angles(tr.points(), tr.triangles()).max()
+    before = _total_excess(tr, limit)
+    removed = tr.remove_flat_corners(limit, 4, True)
+    assert tr.check()
+    assert_locally_delaunay(ExactPoints(tr.points()), tr.triangles())
+    assert _corner_angles(tr.points(), tr.triangles()).max() <= worst + 1e-9
+    if removed:
+        assert _total_excess(tr, limit) < before
+
+
 def test_segments_to_vertices_outside_the_triangulation_are_refused() -> None:
     """Found by the CDT fuzzer: a segment to a removed vertex (or to a duplicate point's slot)
     crashed the kernel (its incident triangle is -1)."""

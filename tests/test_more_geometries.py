@@ -206,6 +206,14 @@ SWEEP_CASES = {
     # outermost row sat just under the line of its neighbours (144.3 degrees); smoothing
     # moves such nodes too now: 126.5
     "naca0012-wake-ar1000-fine-te": (130.0, 0.0),
+    # Sweep 8 (40 new geometries): cells of 120-129 degrees that no relief move or smoothing
+    # reached, now lose a corner where no cell around its neighbours gets worse.
+    # A channel with a backward step (walls chained to inlet and outlet): 123.8 -> 104.3
+    "channel-backward-step": (115.0, 10.0),
+    # a square whose faces alternate 20x in length: 120.2 -> 110.4 (min 4.2 at the jumps)
+    "square-alternating-x20": (115.0, 3.0),
+    # a channel with a Gaussian bump on both walls, layers at AR 10: 126.7 -> 106.2
+    "channel-gauss-bump-walls-ns": (115.0, 0.0),
     # an RAE 2822-like supercritical aerofoil without layers: the background's slivers fanning
     # out from the sharp trailing edge carried its spacing (faces of 1.6e-5) along the concave
     # lower surface, and the cells on its faces (1e-4), 4 times finer, came out at 139.0

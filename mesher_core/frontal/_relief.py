@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["FLAT_CORNER_ANGLE", "MIN_ANGLE_KEPT", "RELIEF_HEIGHTS", "relieve_obtuse_cells",
-           "remove_flat_corners", "remove_spikes"]
+__all__ = ["FLAT_CORNER_ANGLE", "FLAT_CORNER_CLEANUP_ANGLE", "MIN_ANGLE_KEPT", "RELIEF_HEIGHTS",
+           "relieve_obtuse_cells", "remove_flat_corners", "remove_spikes"]
 
 #: Trial heights of the obtuse corner above its long edge's midpoint, in edge lengths: the
 #: apex angles are about 120, 96, 80 and 60 degrees.
@@ -25,6 +25,12 @@ MIN_ANGLE_KEPT = 20.0
 #: Cells above this angle (degrees) after the layers' seam reopened have their removable
 #: corners tried for removal (:func:`remove_flat_corners`).
 FLAT_CORNER_ANGLE = 130.0
+#: Then cells above this lose a corner too, where that also leaves no cell around its
+#: neighbours with a larger angle than they had: the cells at the foot of a backward step,
+#: along a thin cusped tail and at 20x spacing jumps (120-129 degrees) that no relief move or
+#: smoothing reaches. Without that guard, trading several such cells for one worse cell made
+#: some meshes worse (a blunt trailing edge at AR 1000: 133.6 -> 137.2).
+FLAT_CORNER_CLEANUP_ANGLE = 120.0
 
 
 def _fan(tri, v: int) -> np.ndarray:
@@ -160,7 +166,8 @@ def remove_spikes(tri, triangles: np.ndarray, first_free: int) -> int:
     return removed
 
 
-def remove_flat_corners(tri, first_free: int, limit: float = FLAT_CORNER_ANGLE) -> int:
+def remove_flat_corners(tri, first_free: int, limit: float = FLAT_CORNER_ANGLE, *,
+                        keep_worst: bool = False) -> int:
     """Remove nodes at the corners of cells above ``limit`` degrees where that leaves the
     cells around them better; returns how many.
 
@@ -171,6 +178,7 @@ def remove_flat_corners(tri, first_free: int, limit: float = FLAT_CORNER_ANGLE) 
     wedge node or a free node; the kernel refuses boundary nodes, protected wedges and
     constraints) re-triangulates the gap from its neighbours; the kernel keeps a removal only
     where the summed squared excess over ``limit`` of the cells around the neighbours drops,
-    and puts the node back otherwise. ``first_free``: vertex ids below it stay.
+    and puts the node back otherwise; with ``keep_worst``, also where the largest angle of
+    those cells grew. ``first_free``: vertex ids below it stay.
     """
-    return tri.remove_flat_corners(limit, first_free)
+    return tri.remove_flat_corners(limit, first_free, keep_worst)

@@ -105,7 +105,7 @@ cdef class Triangulation:
     cdef int closed_fan(self, int v, int* out, int cap) noexcept nogil
     cdef int scratch_fan(self, int v, FanScratch* scratch) noexcept nogil
     cdef int region_excess(self, const int* verts, int n_verts, double limit,
-                           FanScratch* scratch, double* excess) noexcept nogil
+                           FanScratch* scratch, double* excess, double* worst) noexcept nogil
     cdef int ring_of(self, int v, FanScratch* scratch) noexcept nogil
     cdef void fan_quality(self, const int* fan, int n_fan, double cos_limit, double* excess,
                           double* widest_cos, double* lowest_cos) noexcept nogil

@@ -50,7 +50,8 @@ class Triangulation:
     def smooth_nodes(self, first_free: int, sweeps: int, limit: float = 90.0,
                      min_angle_kept: float = 20.0, worst_kept: float = 100.0) -> int:
         """Smart Laplacian sweeps over the free nodes from first_free on; the moves made."""
-    def remove_flat_corners(self, limit: float, first_free: int) -> int:
+    def remove_flat_corners(self, limit: float, first_free: int,
+                            keep_worst: bool = False) -> int:
         """Remove the removable corners (ids >= first_free) of cells above limit degrees,
         worst first, where the cells around their neighbours get better; how many."""
     def quad_triangles(self, quads: ArrayLike) -> NDArray[np.int64]:

@@ -1243,10 +1243,11 @@ cdef class Triangulation:
                 return n_fan
 
     cdef int region_excess(self, const int* verts, int n_verts, double limit,
-                           FanScratch* scratch, double* excess) noexcept nogil:
+                           FanScratch* scratch, double* excess, double* worst) noexcept nogil:
         """Add to ``excess`` the squared degrees by which each cell touching one of ``verts``
         (each cell once; a vertex on the hull adds none) has a largest angle above
-        ``limit``; returns how many cells that is, or -1 out of memory."""
+        ``limit``, and raise ``worst`` to the largest angle of those cells; returns how many
+        cells that is, or -1 out of memory."""
         cdef int n_cells = 0, n_fan, i, j, k, t, r
         cdef double largest, angle
         cdef bint seen
@@ -1274,6 +1275,8 @@ cdef class Triangulation:
                         largest = angle
                 if largest > limit:
                     excess[0] += (largest - limit) * (largest - limit)
+                if largest > worst[0]:
+                    worst[0] = largest
         return n_cells
 
     cdef int ring_of(self, int v, FanScratch* scratch) noexcept nogil:
@@ -1298,7 +1301,7 @@ cdef class Triangulation:
         cdef const cnp.int64_t[::1] ids = np.ascontiguousarray(vertices, dtype=np.int64).reshape(-1)
         cdef FanScratch scratch
         cdef int n_cells, n_fan, i, k
-        cdef double excess = 0.0, smallest = 360.0, angle
+        cdef double excess = 0.0, worst = 0.0, smallest = 360.0, angle
         cdef Py_ssize_t r
         cdef int* verts = <int*>malloc(max(ids.shape[0], 1) * sizeof(int))
         if verts == NULL or _init_scratch(&scratch) != 0:
@@ -1307,7 +1310,8 @@ cdef class Triangulation:
         try:
             for r in range(ids.shape[0]):
                 verts[r] = <int>ids[r]
-            n_cells = self.region_excess(verts, <int>ids.shape[0], limit, &scratch, &excess)
+            n_cells = self.region_excess(verts, <int>ids.shape[0], limit, &scratch, &excess,
+                                         &worst)
             n_fan = self.scratch_fan(v, &scratch) if n_cells >= 0 else -1
             if n_fan < 0:
                 raise MemoryError()
@@ -1470,18 +1474,19 @@ cdef class Triangulation:
             free(candidates)
             _free_scratch(&scratch)
 
-    def remove_flat_corners(self, double limit, int first_free):
+    def remove_flat_corners(self, double limit, int first_free, bint keep_worst=False):
         """Remove interior nodes at the corners of cells with an angle above ``limit`` where
         the cells left around their neighbours are better; returns how many were removed.
 
         The cells are taken worst first. A corner may go when the kernel may remove it (an
         unconstrained node, id ``first_free`` or above, whose cells are neither protected nor
         outside the fluid) and the squared excess over ``limit`` of the cells around its
-        neighbours drops; otherwise it is put back, with its id, where it was.
+        neighbours drops (with ``keep_worst``, and their largest angle does not grow);
+        otherwise it is put back, with its id, where it was.
         """
         cdef double cos_limit = cos(limit * M_PI / 180.0)
         cdef int t, k, a, b, c, v, n_ring, removed = 0
-        cdef double before, after
+        cdef double before, after, worst_before, worst_after
         cdef FanScratch scratch
         if not 90.0 <= limit < 180.0:
             raise ValueError("limit must be from 90 to 180 degrees")
@@ -1514,17 +1519,18 @@ cdef class Triangulation:
                     if n_ring == 0:
                         continue
                     scratch.ring[n_ring] = v
-                    before = 0.0
+                    before = worst_before = 0.0
                     if self.region_excess(scratch.ring, n_ring + 1, limit, &scratch,
-                                          &before) < 0:
+                                          &before, &worst_before) < 0:
                         raise MemoryError()
                     # (region_excess reuses the fan and cell buffers, never the ring)
                     if self.remove_vertex(v) != 0:
                         continue
-                    after = 0.0
-                    if self.region_excess(scratch.ring, n_ring, limit, &scratch, &after) < 0:
+                    after = worst_after = 0.0
+                    if self.region_excess(scratch.ring, n_ring, limit, &scratch, &after,
+                                          &worst_after) < 0:
                         raise MemoryError()
-                    if after < before:
+                    if after < before and not (keep_worst and worst_after > worst_before):
                         removed += 1
                         break
                     if self.insert_vertex(v, self.vtri[scratch.ring[0]]) != v:
