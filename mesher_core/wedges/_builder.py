@@ -203,14 +203,15 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
         return result
     strings = build_strings(geometry, graph, tri.triangles())
     result.strings = len(strings)
-    wanted = 2 * law.n_layers * sum(len(s.nodes) for s in strings)
+    string_nodes = sum(len(s.nodes) for s in strings)
+    wanted = 2 * law.n_layers * string_nodes
     if max_triangles is not None and wanted > max_triangles:
         raise MeshLimitExceeded(f"the stretched layers alone would need about {wanted} "
                                 f"triangles ({law.n_layers} layers), more than the limit of "
                                 f"{max_triangles}")
     if max_triangles is None and wanted > LARGE_MESH_TRIANGLES:
         warnings.warn(
-            f"the layer law asks for {law.n_layers} layers on {wanted // (2 * law.n_layers)} "
+            f"the layer law asks for {law.n_layers} layers on {string_nodes} "
             f"wall and wake nodes, about {wanted:.3g} triangles in the layers alone (a layer "
             f"{layers.thickness:g} thick whose first cell is the longest wall face, "
             f"{longest:.3g}, over max_aspect_ratio {layers.max_aspect_ratio:g}). Longer wall "

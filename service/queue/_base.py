@@ -268,8 +268,10 @@ class _VerifiedDigests:
     """SHA-256 digests of result files this process has read, by path, with the ``stat``
     signature each had then.
 
-    Every download checks its file against the checksum recorded for it; hashing the same
-    unchanged file again was a tenth of the server's CPU time per job. A file is hashed again
+    Every download checks its file against the checksum recorded for it; a file downloaded
+    again (another format's page, a front end reloading the mesh) is not hashed again while it
+    is unchanged: 2.0 -> 1.6 ms of server CPU per repeated MSH download of naca0012-euler. The
+    first download of each file still hashes it. A file is hashed again
     whenever its inode, size, modification or change time differs from when it was hashed: a
     file replaced (every writer here renames a new file over it) or written to in place
     changes its change time, which no one but the kernel sets. A new server process starts
@@ -303,13 +305,11 @@ class _VerifiedDigests:
         return (status.st_ino, status.st_size, status.st_mtime_ns, status.st_ctime_ns)
 
 
-def _matches_checksum_file(path: Path, checksum_file: Path,
-                           digests: _VerifiedDigests | None = None) -> bool:
+def _matches_checksum_file(path: Path, checksum_file: Path, digests: _VerifiedDigests) -> bool:
     """Whether ``path`` exists and its SHA-256 is the one ``checksum_file`` holds."""
     try:
         expected = checksum_file.read_text(encoding="ascii").strip()
-        actual = digests.sha256(path) if digests is not None else _sha256_of(path)
-        return bool(expected) and actual == expected
+        return bool(expected) and digests.sha256(path) == expected
     except (FileNotFoundError, UnicodeDecodeError):
         return False
 
