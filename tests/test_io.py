@@ -9,6 +9,8 @@ import os
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from mesher_core import Mesh, cell_quality
 from mesher_core.io import (FORMATS, FormatInfo, format_for_path, mesh_to_bytes,
@@ -435,3 +437,17 @@ def test_compiled_rows_fall_back_to_repr_for_values_json_cannot_hold():
     assert format_rows(*args) == b"1 1e-05 nan\n2 inf -0.0\n"
     with pytest.raises(ValueError):
         format_rows(*args, b"[[1.0]]")
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.integers(min_value=-2**63, max_value=2**63 - 1), min_size=1, max_size=40))
+def test_compiled_rows_write_integers_as_percent_d_does(values):
+    """The C writer's integers, two digits at a time, against Python's ``%d``, at every
+    length and at both ends of int64."""
+    from mesher_core.io._text_cy import format_rows
+
+    values = values + [0, 9, 10, 99, 100, -1, -10, -100, 2**63 - 1, -2**63]
+    ints = np.array(values, dtype=np.int64).reshape(-1, 1)
+    text = format_rows([b"<", b">\n"], np.array([0], dtype=np.int8), np.array([0], dtype=np.intp),
+                       ints, np.zeros((len(values), 0)))
+    assert text == "".join("<%d>\n" % v for v in values).encode("ascii")

@@ -25,33 +25,51 @@ cdef enum:
     FLOAT_WIDTH = 32
 
 
+cdef const char* _DIGIT_PAIRS = (b"00010203040506070809101112131415161718192021222324252627282930"
+                                 b"31323334353637383940414243444546474849505152535455565758596061"
+                                 b"62636465666768697071727374757677787980818283848586878889909192"
+                                 b"93949596979899")
+
+
 cdef inline Py_ssize_t _write_int(char* out, long long value) noexcept nogil:
-    cdef char digits[24]
-    cdef Py_ssize_t n = 0, i
-    cdef unsigned long long magnitude
+    # Digits are written from the end, two at a time: the division by 100 is what costs, and
+    # mesh files are mostly node numbers.
+    cdef unsigned long long magnitude, rest
+    cdef Py_ssize_t sign = 0, length = 1, i
     if value < 0:
         magnitude = <unsigned long long>(-(value + 1)) + 1
+        out[0] = 45  # '-'
+        sign = 1
     else:
         magnitude = <unsigned long long>value
-    while True:
-        digits[n] = <char>(48 + magnitude % 10)
-        n += 1
-        magnitude //= 10
-        if magnitude == 0:
-            break
-    i = 0
-    if value < 0:
-        out[0] = 45  # '-'
-        i = 1
-    while n > 0:
-        n -= 1
-        out[i] = digits[n]
-        i += 1
-    return i
+    rest = magnitude
+    while rest >= 10:
+        rest //= 10
+        length += 1
+    i = sign + length
+    while magnitude >= 100:
+        rest = magnitude % 100
+        magnitude //= 100
+        i -= 2
+        out[i] = _DIGIT_PAIRS[2 * rest]
+        out[i + 1] = _DIGIT_PAIRS[2 * rest + 1]
+    if magnitude >= 10:
+        i -= 2
+        out[i] = _DIGIT_PAIRS[2 * magnitude]
+        out[i + 1] = _DIGIT_PAIRS[2 * magnitude + 1]
+    else:
+        out[i - 1] = <char>(48 + magnitude)
+    return sign + length
+
+
+# What separates orjson's numbers: , [ ] and space (a table: one load per byte of text).
+cdef unsigned char _SEPARATOR[256]
+for _byte in range(256):
+    _SEPARATOR[_byte] = _byte in b",[] "
 
 
 cdef inline bint _separator(unsigned char byte) noexcept nogil:
-    return byte == 44 or byte == 91 or byte == 93 or byte == 32  # , [ ] space
+    return _SEPARATOR[byte]
 
 
 cdef inline Py_ssize_t _write_repr(char* out, double value) except -1:
@@ -125,7 +143,10 @@ def format_rows(list literals, const signed char[:] kinds, const Py_ssize_t[:] i
     with nogil:
         for row in range(n_rows):
             for c in range(n_conv):
-                if lit_len[c]:
+                if lit_len[c] == 1:
+                    out[pos] = lit_ptr[c][0]
+                    pos += 1
+                elif lit_len[c]:
                     memcpy(out + pos, lit_ptr[c], lit_len[c])
                     pos += lit_len[c]
                 if kinds[c] == 0:
@@ -150,7 +171,10 @@ def format_rows(list literals, const signed char[:] kinds, const Py_ssize_t[:] i
                         pos += text_pos - token
             if bad_text:
                 break
-            if lit_len[n_conv]:
+            if lit_len[n_conv] == 1:
+                out[pos] = lit_ptr[n_conv][0]
+                pos += 1
+            elif lit_len[n_conv]:
                 memcpy(out + pos, lit_ptr[n_conv], lit_len[n_conv])
                 pos += lit_len[n_conv]
     if bad_text:
