@@ -198,3 +198,36 @@ def test_a_retired_job_process_exits_by_itself(tmp_path):
     spare.retire()
     spare.process.join(timeout=10)
     assert spare.process.exitcode == 0
+
+
+def test_a_finished_jobs_own_msh41_is_served_unhashed_until_it_changes(tmp_path, monkeypatch):
+    """The job process hands its MSH 4.1 file's digest and stat signature to the server: the
+    first download is not hashed again, and the signature is not stored with the job; a change
+    in place, of the same size, before that first download is still noticed and never served."""
+    from service.queue import _base
+
+    queue = EmbeddedJobQueue(Settings(data_dir=tmp_path / "data", max_concurrent_jobs=1))
+    queue.start()
+    try:
+        job = queue.submit(SQUARE, "frod", principal="anonymous").job
+        deadline = time.monotonic() + 60
+        while job.status not in _base.TERMINAL_STATUSES and time.monotonic() < deadline:
+            time.sleep(0.02)
+            job = queue.get(job.id, "anonymous")
+        assert job.status == "succeeded"
+        assert "signature" not in job.result["files"]["format:msh41"]
+        hashed = []
+        real_sha256_of = _base._sha256_of
+        monkeypatch.setattr(_base, "_sha256_of",
+                            lambda path: hashed.append(path) or real_sha256_of(path))
+        served = queue.mesh_file(job, "msh41")
+        good = served.read_bytes()
+        assert hashed == [] and good.startswith(b"$MeshFormat")
+        assert queue.mesh_file(job, "msh41") == served and hashed == []
+        time.sleep(0.05)  # past the file system's timestamp granularity
+        served.write_bytes(good.replace(b"$Nodes", b"$N0des", 1))
+        again = queue.mesh_file(job, "msh41")
+        assert hashed, "a file changed in place must be hashed again"
+        assert again.read_bytes() == good
+    finally:
+        queue.stop()

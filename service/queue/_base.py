@@ -17,7 +17,7 @@ import tempfile
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, AsyncIterator, Callable, Literal, Mapping
+from typing import Any, AsyncIterator, Callable, Literal, Mapping, Sequence
 
 import anyio
 import mesher_core
@@ -44,6 +44,7 @@ __all__ = [
     "TooManyActiveJobs",
     "decode_cursor",
     "encode_cursor",
+    "file_signature",
     "fingerprint_request",
     "is_storage_full",
     "new_job_id",
@@ -299,10 +300,27 @@ class _VerifiedDigests:
                 self._known[key] = (signature, digest)
         return digest
 
+    def remember(self, path: Path, signature: Sequence[int], digest: str) -> None:
+        """Take the digest of a file this process did not hash itself: the job process that
+        wrote it hashed the bytes it wrote and read the file's signature after renaming it
+        into place. The same rule then holds as for a file hashed here: any change since, in
+        place or by a rename, changes the signature, and the file is hashed again. So a
+        freshly finished job's first download is not hashed (0.6 ms of server CPU for
+        naca0012-euler's MSH 4.1)."""
+        with self._lock:
+            if len(self._known) >= self._limit:
+                self._known.pop(next(iter(self._known)))
+            self._known[str(path)] = (tuple(signature), digest)
+
     @staticmethod
     def _signature(path: Path) -> tuple[int, int, int, int]:
-        status = os.stat(path)
-        return (status.st_ino, status.st_size, status.st_mtime_ns, status.st_ctime_ns)
+        return file_signature(path)
+
+
+def file_signature(path: Path) -> tuple[int, int, int, int]:
+    """What tells whether a file changed: its inode, size, modification and change times."""
+    status = os.stat(path)
+    return (status.st_ino, status.st_size, status.st_mtime_ns, status.st_ctime_ns)
 
 
 def _matches_checksum_file(path: Path, checksum_file: Path, digests: _VerifiedDigests) -> bool:

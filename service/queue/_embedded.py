@@ -403,12 +403,30 @@ class _Supervisor:
             self.exiting.append((process, time.monotonic() + self.exit_grace_s))
         result = None
         if outcome.status == "succeeded":
-            result = {"summary": outcome.summary, "files": outcome.files}
+            result = {"summary": outcome.summary, "files": self._remember_digests(job.job_id,
+                                                                                  outcome.files)}
         self.store.finish(job.job_id, outcome.status, owner=self.owner, attempt=job.attempt,
                           error=outcome.error, result=result, progress=outcome.progress)
         # The job as stored now goes with the news: waiters need not read it again.
         self.queue._notify(job.job_id, ended=True, record=self.store.get(job.job_id))
         del self.running[job.job_id]
+
+    def _remember_digests(self, job_id: str, files: dict[str, Any] | None
+                          ) -> dict[str, Any] | None:
+        """The job's file records without the stat signatures its process read, which this
+        server's digest cache takes instead: they describe the files as this process's
+        lifetime saw them, so they are not stored (a server started later hashes the files)."""
+        if not files:
+            return files
+        kept = {}
+        for name, record in files.items():
+            record = dict(record)
+            signature = record.pop("signature", None)
+            if signature is not None:
+                self.queue._digests.remember(self.queue.job_dir(job_id) / record["file"],
+                                             signature, record["sha256"])
+            kept[name] = record
+        return kept
 
     def _start_claimed(self) -> None:
         capacity = self.settings.max_concurrent_jobs - len(self.running)

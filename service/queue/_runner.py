@@ -26,7 +26,7 @@ import mesher_core
 from mesher_core import Mesh, Progress
 
 from ..problems import problem_body
-from ._base import is_storage_full, no_room_reason, write_atomically
+from ._base import file_signature, is_storage_full, no_room_reason, write_atomically
 from ._results import pack_mesh, unpack_mesh
 
 __all__ = ["GenerateFunction", "execute_job", "job_process_main", "load_test_hook",
@@ -468,7 +468,10 @@ def _store_results(folder: Path, files: dict[str, bytes],
                 data = buffer.getvalue()
                 file_name = f"formats/mesh.{fmt}"
                 # Not fsynced: the server writes it again from mesh.npz if it is ever damaged.
+                checksum = write_atomically(folder / file_name, data, durable=False)
+                # The file's signature now lets the supervisor's server skip hashing it again
+                # on its first download (see _VerifiedDigests.remember); it is not stored.
                 derived[f"format:{fmt}"] = {"file": file_name, "bytes": len(data),
-                                            "sha256": write_atomically(folder / file_name, data,
-                                                                       durable=False)}
+                                            "sha256": checksum,
+                                            "signature": file_signature(folder / file_name)}
         return {**durable.result(), **derived}  # raises what the durable write raised
