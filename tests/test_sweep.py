@@ -1,0 +1,48 @@
+"""The robustness sweep of ``bench/quality.py`` as a regression test: 33 generated geometries
+(NACA sections sharp and blunt, cusped Joukowski and Karman-Trefftz aerofoils, high-lift sets,
+channels, blunt bodies, nested islands), isotropic and with layers at aspect ratios 10 and
+1000, each conforming and within an angle bound a few degrees above what it measured when the
+sweep was written (isotropic 126.9 at worst, layered 129.0; Triangle ``pq30YY`` reaches 121.8
+on the same isotropic set).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import mesher_core as mc
+from bench._sweep_geometries import has_walls, sweep_cases, with_layers
+from test_frod import assert_conforming
+
+#: Largest angle allowed anywhere (degrees), isotropic and layered.
+ISOTROPIC_MAX_ANGLE = 130.0
+LAYERED_MAX_ANGLE = 135.0
+
+_CASES = dict(sweep_cases())
+_RUNS = [(name, "iso") for name in _CASES] + [
+    (name, setting) for name in _CASES if has_walls(_CASES[name])
+    for setting in ("ar10", "ar1000")]
+
+
+@pytest.mark.parametrize("name, setting", _RUNS, ids=[f"{n}-{s}" for n, s in _RUNS])
+def test_sweep_case_conforms_within_its_angle_bound(name, setting):
+    document = _CASES[name]
+    if setting != "iso":
+        document = with_layers(document, max_aspect_ratio=float(setting[2:]))
+    geometry = mc.load_geometry(document)
+    mesh = mc.generate(geometry)
+    assert_conforming(mesh, geometry)
+    largest = mc.cell_quality(mesh)["max_angle"]
+    if setting == "iso":
+        assert largest.max() <= ISOTROPIC_MAX_ANGLE
+        return
+    assert largest.max() <= LAYERED_MAX_ANGLE
+    layer = mesh.cell_data["layer"]
+    # every wall carries a layer: some of its faces have a layer cell on them
+    for curve in geometry.curves:
+        if curve.kind != "wall":
+            continue
+        edges = mesh.boundary_edges[curve.name]
+        on_wall = np.isin(mesh.triangles, np.unique(edges)).sum(axis=1) >= 2
+        assert (layer[on_wall] >= 0).any(), f"{curve.name} has no layer cell"
