@@ -317,7 +317,7 @@ class _Supervisor:
             return
         alive = []
         for spare in self.spares:
-            if spare.process.is_alive():
+            if spare.is_alive():
                 alive.append(spare)
             else:
                 spare.reap()

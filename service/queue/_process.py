@@ -8,6 +8,7 @@ job's local folder.
 from __future__ import annotations
 
 import multiprocessing.connection
+import select
 import signal
 import time
 from dataclasses import dataclass
@@ -18,6 +19,16 @@ from ..problems import problem_body
 from ._runner import job_process_main, spare_process_main
 
 __all__ = ["JobOutcome", "JobProcess", "describe_exit"]
+
+
+def _readable(fd: int) -> bool:
+    """Whether reading ``fd`` would not block now (data, end of file, or an exited process's
+    sentinel): one ``poll`` call. ``Connection.poll`` and ``Process.is_alive`` ask the same
+    through ``multiprocessing.connection.wait``, which builds a selector each time; the
+    supervisor asks a few dozen times a job, and that was a tenth of the server's CPU."""
+    watch = select.poll()
+    watch.register(fd, select.POLLIN)
+    return bool(watch.poll(0))
 
 
 def describe_exit(exitcode: int | None) -> str:
@@ -151,7 +162,7 @@ class JobProcess:
         """
         if self.assigned:
             raise RuntimeError("this job process has a job already")
-        if not self.process.is_alive():
+        if not self.is_alive():
             raise RuntimeError("the spare job process is gone")
         try:
             self._control.send(("job", {"job_dir": str(job_dir), "engine": engine,
@@ -169,6 +180,11 @@ class JobProcess:
         self.deadline = time.monotonic() + timeout_s
         self.cancel_grace_s = cancel_grace_s
 
+    def is_alive(self) -> bool:
+        """Whether the process is still running: ``Process.is_alive`` (which also reaps it) only
+        once its sentinel says it may have ended."""
+        return not _readable(self.process.sentinel) or self.process.is_alive()
+
     # What to wait on --------------------------------------------------------------------------
     def waitables(self) -> list[Any]:
         """Objects for :func:`multiprocessing.connection.wait` that wake on news of this job."""
@@ -182,7 +198,7 @@ class JobProcess:
         """Read what the process sent; the newest progress not yet returned, if any."""
         while not self._reports_closed:
             try:
-                if not self._reports.poll():
+                if not _readable(self._reports.fileno()):
                     break
                 kind, payload = self._reports.recv()
             except (EOFError, OSError):
@@ -223,7 +239,7 @@ class JobProcess:
     @property
     def done(self) -> bool:
         """Whether the job has an outcome (the process reported one, or is gone)."""
-        return self._message is not None or not self.process.is_alive()
+        return self._message is not None or not self.is_alive()
 
     def kill(self) -> None:
         """SIGKILL the process (no-op once it is gone)."""
@@ -241,7 +257,7 @@ class JobProcess:
         caller to :meth:`recycle` or :meth:`retire`.
         """
         self.poll()  # a final message may sit in the pipe after the process exited
-        if self.reusable and self._message is not None and self.process.is_alive():
+        if self.reusable and self._message is not None and self.is_alive():
             return self._outcome()
         self.reusable = False
         if wait or self._message is None:
@@ -275,7 +291,7 @@ class JobProcess:
     @property
     def may_return(self) -> bool:
         """Whether, once its job succeeds, the process may offer to run another."""
-        return self.jobs < self.max_jobs and self.process.is_alive()
+        return self.jobs < self.max_jobs and self.is_alive()
 
     def recycle(self) -> None:
         """Make a process that has reported its job's outcome (and offered to stay) a spare
@@ -303,7 +319,7 @@ class JobProcess:
 
     def reap(self, *, kill: bool = False) -> bool:
         """Whether the process is gone (joined); with ``kill``, SIGKILL it first if not."""
-        if self.process.is_alive():
+        if self.is_alive():
             if not kill:
                 return False
             self.kill()
