@@ -78,6 +78,8 @@ def _mesh_command(args: argparse.Namespace) -> int:
     finally:
         warnings.showwarning = shown
     bar.close()
+    if geometry.layers is not None and "layer" in mesh.cell_data:
+        _say_bare_walls(args.geometry, mesh)
     mc.write_mesh(mesh, args.output, fmt)
     if args.report:
         report = mc.quality(mesh, geometry.tolerance)
@@ -88,6 +90,25 @@ def _mesh_command(args: argparse.Namespace) -> int:
 
         write_preview_svg(mesh, args.preview)
     return 0
+
+
+#: A wall or wake with layers on less than this share of its faces is named on stderr.
+BARE_WALL_SHARE = 0.5
+
+
+def _say_bare_walls(source: str, mesh) -> None:
+    """One line per wall or wake curve that the layers mostly missed: its faces are finer than
+    the first cell height (the longest wall face over the maximum aspect ratio), so the rows
+    stopped at once; the user asked for a layered mesh and should not get an isotropic one
+    without being told."""
+    from ._quality import layer_coverage
+
+    for name, cover in layer_coverage(mesh).items():
+        if cover["share"] < BARE_WALL_SHARE:
+            print(f"frod: {source}: note: layers cover {cover['faces_with_layer']} of "
+                  f"{cover['faces']} faces of {name!r}: faces much finer than the longest "
+                  f"wall face grow none (a lower max_aspect_ratio, or coarser faces there, "
+                  f"gives them a layer)", file=sys.stderr)
 
 
 def _positive_int(text: str) -> int:

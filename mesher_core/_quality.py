@@ -338,7 +338,38 @@ def _layers(mesh: Mesh, cells: dict[str, np.ndarray], heights: np.ndarray) -> di
         "max_angle": _extreme(cells["max_angle"][in_layer], np.max),
         "per_layer": per_layer,
         "curves_without_layer": _curves_without_layer(mesh, in_layer),
+        "coverage": layer_coverage(mesh, in_layer),
     }
+
+
+def layer_coverage(mesh: Mesh, in_layer: np.ndarray | None = None
+                   ) -> dict[str, dict[str, Any]]:
+    """Per wall and wake curve, how many of its faces are a side of a layer cell
+    (``in_layer``: the layer cells, by default ``mesh.cell_data["layer"] >= 0``).
+
+    The first cell height is the longest wall face over the maximum aspect ratio, and rows stop
+    where a cell would be taller than wide: along faces several times finer than the longest
+    (a finely discretised flap beside a coarse main element, a 20x spacing jump) no layer
+    grows, as the paper's own three-element mesh shows. This says where, instead of leaving
+    a mostly isotropic wall to pass for a layered one.
+    """
+    if in_layer is None:
+        in_layer = np.asarray(mesh.cell_data["layer"]) >= 0
+    n = np.int64(max(mesh.n_points, 1))
+    layer_cells = mesh.triangles[in_layer].astype(np.int64)
+    sides = np.concatenate([layer_cells[:, [0, 1]], layer_cells[:, [1, 2]],
+                            layer_cells[:, [2, 0]]])
+    side_keys = np.unique(sides.min(axis=1) * n + sides.max(axis=1))
+    coverage = {}
+    for name, kind in mesh.curve_kinds.items():
+        edges = mesh.boundary_edges[name].astype(np.int64)
+        if kind not in ("wall", "wake") or not len(edges):
+            continue
+        keys = edges.min(axis=1) * n + edges.max(axis=1)
+        covered = int(np.count_nonzero(np.isin(keys, side_keys)))
+        coverage[name] = {"faces": int(len(edges)), "faces_with_layer": covered,
+                          "share": covered / len(edges)}
+    return coverage
 
 
 def _curves_without_layer(mesh: Mesh, in_layer: np.ndarray) -> list[str]:
@@ -460,7 +491,10 @@ def quality(mesh: Mesh, tolerance: float = 0.6) -> dict:
             ``growth_ratio`` (this layer's median height over the previous present
             layer's; ``None`` for the first) and ``max_angle``; ``curves_without_layer``
             names the wall and wake curves with no layer cell on any face (too coarse for
-            layers: the method reverts to isotropy at every convex corner).
+            layers: the method reverts to isotropy at every convex corner); ``coverage``
+            gives, per wall and wake curve, ``faces``, ``faces_with_layer`` (faces that are
+            a side of a layer cell) and their ``share``: faces much finer than the longest
+            wall face grow no layer (the first cell would be taller than wide).
         ``coarse_faces``
             Boundary faces too coarse for the mesh around them, which only more points on
             the face can mend (the mesher adds none on a boundary): faces over

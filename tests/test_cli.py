@@ -147,3 +147,29 @@ def test_progress_bar_on_a_terminal(tmp_path, naca):
     assert proc.wait(timeout=120) == 0
     text = b"".join(chunks).decode()
     assert "rows" in text and "nodes" in text and " s" in text
+
+
+def test_a_wall_the_layers_mostly_missed_is_named_on_stderr(tmp_path, shared_dir, capsys):
+    """A square whose faces alternate 20x in length, layers at aspect ratio 10: the first cell
+    is taller than the fine faces are wide, so almost none grows a layer; the mesh is written
+    and a one-line note names the wall and the share, as the report's layers.coverage does."""
+    source = Path(__file__).parent / "data" / "geometries" / "square-alternating-x20.json"
+    document = json.loads(source.read_text())
+    document["layers"] = {"thickness": 0.05, "max_aspect_ratio": 10}
+    geometry = tmp_path / "square.json"
+    geometry.write_text(json.dumps(document))
+    report = tmp_path / "report.json"
+    from mesher_core import _cli
+
+    assert _cli.main(["mesh", str(geometry), "-o", str(tmp_path / "m.msh"),
+                 "--report", str(report)]) == 0
+    lines = capsys.readouterr().err.strip().splitlines()
+    notes = [line for line in lines if ": note: layers cover" in line]
+    assert len(notes) == 1 and "'body'" in notes[0]
+    coverage = json.loads(report.read_text())["layers"]["coverage"]["body"]
+    assert coverage["faces"] == 210 and coverage["share"] < 0.1
+    assert f"{coverage['faces_with_layer']} of 210 faces" in notes[0]
+    # the shared layered aerofoil and its wake are covered: no note
+    assert _cli.main(["mesh", str(shared_dir / "geometries" / "naca0012-wake-ns.json"), "-o",
+                      str(tmp_path / "n.msh")]) == 0
+    assert "note:" not in capsys.readouterr().err
