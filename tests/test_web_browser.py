@@ -300,6 +300,27 @@ def test_the_report_names_boundary_faces_too_coarse_for_the_mesh(page, servers):
     assert page.log.errors == []
 
 
+def test_the_report_names_walls_the_layers_mostly_missed(page, servers):
+    home, _ = servers
+    # Faces alternating 20x in length at aspect ratio 10: the fine ones grow no layer.
+    path = Path(__file__).parent / "data" / "geometries" / "square-alternating-x20.json"
+    document = {**json.loads(path.read_text()),
+                "layers": {"thickness": 0.05, "max_aspect_ratio": 10}}
+    _load_file(page, home.url, "square.json", document, "body")
+    page.click("#submit")
+    expect(page.locator("#status")).to_have_attribute("data-state", "succeeded")
+    with _api(home) as api:
+        report = api.get(f"/v1/mesh-jobs/{page.get_attribute('#status', 'data-job')}/report").json()
+    cover = report["layers"]["coverage"]["body"]
+    assert cover["share"] < 0.5
+    page.click("#tab-report")
+    expect(page.locator("#report")).to_have_attribute("data-ready", "true")
+    warning = page.locator("#sparse-layers")
+    expect(warning).to_be_visible()
+    expect(warning).to_contain_text(f"{cover['faces_with_layer']} of 210 faces of body")
+    assert page.log.errors == []
+
+
 def test_one_click_comparison_with_triangle(page, servers):
     home, _ = servers
     _mesh_example(page, home.url, "three-element-euler")

@@ -111,6 +111,13 @@ function layerSection(layers) {
     section.append(h("p", { class: "note warning", id: "curves-without-layer" },
       `No layer on ${bare.join(", ")}: too coarse for layers (the method reverts to isotropy at every convex corner).`));
   }
+  const sparse = Object.entries(layers.coverage || {})
+    .filter(([name, cover]) => cover.share < 0.5 && !bare.includes(name));
+  if (sparse.length) {
+    section.append(h("p", { class: "note warning", id: "sparse-layers" },
+      `Layers on only ${sparse.map(([name, c]) => `${formatNumber(c.faces_with_layer)} of ${formatNumber(c.faces)} faces of ${name}`).join(", ")}: `,
+      "faces much finer than the longest wall face grow none (the first cell would be taller than they are wide)."));
+  }
   if (!perLayer.length) return section;
   const aspectChart = h("canvas", { class: "chart", id: "layers-aspect", role: "img",
     "aria-label": "Median aspect ratio per layer" });
