@@ -1095,3 +1095,48 @@ def test_protected_fan_blocks_removal() -> None:
     assert not tr.remove_point(v)
     np.testing.assert_array_equal(tr.triangles(include_outside=True), before)
     assert tr.check()
+
+
+def _brute_reach(domain: Domain, a: np.ndarray, b: np.ndarray, direction: np.ndarray,
+                 longest: float) -> float:
+    """Distance from the midpoint of a-b along ``direction`` to the nearest segment of the
+    domain it meets, other than a-b itself, capped at ``longest``."""
+    origin = 0.5 * (a + b)
+    p, q = domain.points[domain.segments[:, 0]], domain.points[domain.segments[:, 1]]
+    e = q - p
+    den = direction[0] * e[:, 1] - direction[1] * e[:, 0]
+    w = p - origin
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (w[:, 0] * e[:, 1] - w[:, 1] * e[:, 0]) / den
+        u = (w[:, 0] * direction[1] - w[:, 1] * direction[0]) / den
+    hit = (den != 0) & (u >= -1e-9) & (u <= 1 + 1e-9) & (s > 1e-9)
+    return float(min(longest, s[hit].min(initial=np.inf)))
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(domain=domains(), data=st.data())
+def test_ray_reach_stops_at_the_first_boundary_segment(domain: Domain, data) -> None:
+    """A look straight off a boundary face into the fluid, walked triangle by triangle, sees the
+    first boundary segment the ray meets (another loop across a gap, the far side of a pocket),
+    or nothing within the maximum: the same distance as intersecting the ray with every
+    segment."""
+    tr, ids = domain.build()
+    picks = data.draw(st.lists(st.integers(0, len(domain.segments) - 1), min_size=1,
+                               max_size=8))
+    faces, directions, longest, expected = [], [], [], []
+    for k in picks:
+        a, b = domain.points[domain.segments[k]]
+        d = b - a
+        normal = np.array([-d[1], d[0]]) / np.hypot(*d)
+        # Outer boundaries and islands run counter-clockwise, holes clockwise: the fluid is
+        # on the left of every segment.
+        turn = data.draw(st.floats(-1.2, 1.2))
+        direction = np.array([normal[0] * math.cos(turn) - normal[1] * math.sin(turn),
+                              normal[0] * math.sin(turn) + normal[1] * math.cos(turn)])
+        cap = data.draw(st.floats(0.01, 10.0)) * float(np.hypot(*d))
+        faces.append(ids[domain.segments[k]])
+        directions.append(direction)
+        longest.append(cap)
+        expected.append(_brute_reach(domain, a, b, direction, cap))
+    reach = tr.ray_reach(np.array(faces), np.array(directions), np.array(longest))
+    np.testing.assert_allclose(reach, expected, rtol=1e-7, atol=1e-9)

@@ -362,3 +362,37 @@ def test_a_node_joined_to_only_three_others_is_removed_when_that_is_better():
     tri.insert_points(corners + [[0.5, math.sqrt(0.75) / 3]])
     assert remove_spikes(tri, tri.triangles(), first_free=4) == 0  # below first_free: stays
     assert remove_spikes(tri, tri.triangles(), first_free=3) == 1
+
+
+def joukowski(points: int, clustering: float) -> list[list[float]]:
+    """A cambered Joukowski aerofoil (a cusp at the trailing edge), chord 1, clockwise, its
+    circle angle blended from uniform (0) to cosine-clustered at the cusp (1); the map squares
+    the angle again there, so at 1 neighbouring faces at the cusp differ up to 15 times."""
+    s = np.arange(points) / points
+    angle = clustering * np.pi * (1 - np.cos(np.pi * s)) + (1 - clustering) * 2 * np.pi * s
+    centre = complex(-0.1, 0.05)
+    zeta = centre + abs(1 - centre) * np.exp(1j * (angle + np.angle(1 - centre)))
+    z = zeta + 1 / zeta
+    z = (z - z.real.min()) / (z.real.max() - z.real.min())
+    return [[float(p.real), float(p.imag)] for p in z[::-1]]
+
+
+@pytest.mark.parametrize("clustering, bound", [(0.0, 110.0), (0.5, 110.0), (0.75, 110.0),
+                                               (1.0, 130.0)])
+def test_a_cusped_trailing_edge_has_no_flat_cells_along_its_tail(clustering, bound):
+    """Along a cusp's thin tail the background's triangles fan out from the cusp over the faces
+    beside it, and the spacing they interpolate there is the cusp's: the cells on those faces,
+    three times finer than the faces, came out at 120-133 degrees (Triangle pq30YY: 119.5), and
+    at 148-154 with the strongest clustering. The node that carries a face's own length off
+    the face now goes where the fluid reaches, looked up along the face's normal through the
+    background triangulation, not half way to the third corner of the face's own (sliver)
+    triangle: 101.7-104.8, and 123.5 at the strongest clustering."""
+    document = {"format": "frod.geometry/1",
+                "curves": [far(circle(0.5, 0, 15, 64)), wall("aerofoil",
+                                                           joukowski(300, clustering))]}
+    geometry = mc.load_geometry(document)
+    mesh = mc.generate(geometry)
+    assert_conforming(mesh, geometry)
+    cells = mc.cell_quality(mesh)
+    assert cells["max_angle"].max() <= bound
+    assert cells["min_angle"].min() >= 5.0

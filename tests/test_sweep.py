@@ -1,9 +1,9 @@
 """The robustness sweep of ``bench/quality.py`` as a regression test: 33 generated geometries
 (NACA sections sharp and blunt, cusped Joukowski and Karman-Trefftz aerofoils, high-lift sets,
 channels, blunt bodies, nested islands), isotropic and with layers at aspect ratios 10 and
-1000, each conforming and within an angle bound a few degrees above what it measured when the
-sweep was written (isotropic 126.9 at worst, layered 129.0; Triangle ``pq30YY`` reaches 121.8
-on the same isotropic set).
+1000, each conforming and within an angle bound a few degrees above what it measured (isotropic
+118.0 at worst since face nodes look straight off their faces for the fluid's reach, 126.9
+before; layered 129.0; Triangle ``pq30YY`` reaches 121.8 on the same isotropic set).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from bench._sweep_geometries import has_walls, sweep_cases, with_layers
 from test_frod import assert_conforming
 
 #: Largest angle allowed anywhere (degrees), isotropic and layered.
-ISOTROPIC_MAX_ANGLE = 130.0
+ISOTROPIC_MAX_ANGLE = 122.0
 LAYERED_MAX_ANGLE = 135.0
 
 _CASES = dict(sweep_cases())

@@ -285,12 +285,16 @@ def _honour_faces(tri: Triangulation, graph: BoundaryGraph, kinds: np.ndarray,
     """Background nodes off the wall faces whose neighbourhood interpolates a much finer spacing.
 
     A trailing edge's background triangles fan out from its node over the faces beside it
-    (slivers, where a cambered aerofoil's lower surface is concave): inside them ``h`` falls
-    from the faces' length to the trailing edge's within a fraction of a face, and the cells on
-    those faces, 4 times finer than the faces, came out at 125-139 degrees. A node at the apex
-    of an equilateral cell on such a face (no further than half way to the triangle's third
-    corner, so that it never jumps a narrow gap) carries the face's length. Only walls: a far
-    field's or an inlet's long faces may well have finer cells beside them.
+    (slivers, where a cambered aerofoil's lower surface is concave, and all along a cusp's thin
+    tail): inside them ``h`` falls from the faces' length to the trailing edge's within a
+    fraction of a face, and the cells on those faces, 3-4 times finer than the faces, came out
+    at 120-139 degrees. A node at the apex of an equilateral cell on such a face carries the
+    face's length. It goes no further than half way across the fluid straight off the face
+    (:meth:`Triangulation.ray_reach`: up to the next boundary, another body across a gap), so
+    that it never jumps a narrow gap; bounding it by the third corner of the face's own
+    background triangle instead put it on the face itself wherever that triangle is a sliver,
+    which is where it is needed (a cusped Joukowski aerofoil: 129.7 -> 102.5 degrees). Only
+    walls: a far field's or an inlet's long faces may well have finer cells beside them.
     """
     points = tri.points()
     triangles = tri.triangles()
@@ -313,15 +317,24 @@ def _honour_faces(tri: Triangulation, graph: BoundaryGraph, kinds: np.ndarray,
     length = np.hypot(d[:, 0], d[:, 1])
     normal = np.column_stack([-d[:, 1], d[:, 0]]) / length[:, None]
     middle = 0.5 * (a + b)
+    # the fluid's side of each face: towards the third corner of its background triangle
     offset = np.einsum("ij,ij->i", points[corner] - middle, normal)
     keep = offset != 0
-    # within the face's own triangle: the node must not jump a narrow gap
-    height = np.minimum(FACE_APEX * length, 0.5 * np.abs(offset))
-    targets = (middle + (np.sign(offset) * height)[:, None] * normal)[keep]
-    values = length[keep]
-    if not len(targets):
+    faces, middle, length = seg[face][keep], middle[keep], length[keep]
+    into_fluid = np.sign(offset)[keep][:, None] * normal[keep]
+    field = SpacingField(tri, np.asarray(h))
+    # Only the faces where the spacing at the equilateral apex is too fine look further: how
+    # far the fluid reaches straight off them.
+    finer = field(middle + FACE_APEX * length[:, None] * into_fluid) < FACE_SHARE * length
+    if not finer.any():
         return 0
-    finer = SpacingField(tri, np.asarray(h))(targets) < FACE_SHARE * values
+    faces, middle, length, into_fluid = faces[finer], middle[finer], length[finer], \
+        into_fluid[finer]
+    reach = np.nan_to_num(tri.ray_reach(faces, into_fluid, 2.0 * FACE_APEX * length), nan=0.0)
+    height = np.minimum(FACE_APEX * length, 0.5 * reach)
+    targets = middle + height[:, None] * into_fluid
+    values = length
+    finer = (height > 0) & (field(targets) < FACE_SHARE * values)
     added = 0
     for (x, y), value in zip(targets[finer].tolist(), values[finer].tolist()):
         if tri.insert_point(x, y) >= 0:

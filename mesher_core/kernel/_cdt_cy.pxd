@@ -93,6 +93,8 @@ cdef class Triangulation:
     cdef int insert(self, double x, double y, int start) noexcept nogil
     cdef int insert_vertex(self, int v, int start) noexcept nogil
     cdef int find_edge(self, int a, int b) noexcept nogil
+    cdef double reach_from_edge(self, int code, double ox, double oy, double dx, double dy,
+                                double max_length) noexcept nogil
     cdef int flip(self, int t, int i) noexcept nogil
     cdef bint flippable(self, int t, int i) noexcept nogil
     cdef void legalize(self, int n_edges) noexcept nogil

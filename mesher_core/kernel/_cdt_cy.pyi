@@ -70,6 +70,10 @@ class Triangulation:
         """Slot ids of the live finite triangles, inside the fluid only unless asked."""
     def triangles(self, include_outside: bool = False) -> NDArray[np.int64]:
         """(M, 3) counter-clockwise vertex ids, in the order of :meth:`triangle_ids`."""
+    def ray_reach(self, faces: ArrayLike, directions: ArrayLike,
+                  max_lengths: ArrayLike) -> NDArray[np.float64]:
+        """Per edge (a, b) and unit direction: how far from its midpoint, on that side, until a
+        constrained edge or the hull (at most the maximum); NaN if (a, b) is no edge."""
     def constrained_edges(self) -> NDArray[np.int64]:
         """(E, 3) rows (a, b, curve id) with a < b, one per constrained edge."""
     def flags(self, triangle_ids: ArrayLike) -> NDArray[np.uint8]:

@@ -1669,6 +1669,86 @@ cdef class Triangulation:
             o[m, 2] = self.tv[3 * tid[m] + 2]
         return out
 
+    cdef double reach_from_edge(self, int code, double ox, double oy, double dx, double dy,
+                                double max_length) noexcept nogil:
+        """How far the ray from (ox, oy), a point of edge ``code``, in the unit direction
+        (dx, dy) into that edge's triangle, runs through the triangulation before it meets a
+        constrained edge or leaves the convex hull; at most ``max_length``.
+
+        The walk crosses one triangle at a time, leaving each by the edge the ray meets first
+        after the one it came in by. Where rounding leaves no such edge (a ray grazing a vertex)
+        it stops there, which only ever understates the reach.
+        """
+        cdef int t = code // 3, entry = code % 3, k, best, a, b, e, steps = 0
+        cdef int limit = MAX_WALK_FACTOR * self.nt + 64
+        cdef double s_in = 0.0, best_s = 0.0, s, u, den, ex, ey, wx, wy
+        while steps < limit:
+            steps += 1
+            if self.is_ghost(t):
+                return s_in if s_in < max_length else max_length
+            best = -1
+            for k in range(3):
+                if k == entry:
+                    continue
+                a = self.tv[3 * t + nxt(k)]
+                b = self.tv[3 * t + prv(k)]
+                ex = self.xy[2 * b] - self.xy[2 * a]
+                ey = self.xy[2 * b + 1] - self.xy[2 * a + 1]
+                den = dx * ey - dy * ex
+                if den == 0.0:
+                    continue
+                wx = self.xy[2 * a] - ox
+                wy = self.xy[2 * a + 1] - oy
+                s = (wx * ey - wy * ex) / den
+                u = (wx * dy - wy * dx) / den
+                if u < -1e-9 or u > 1.0 + 1e-9 or s < s_in:
+                    continue
+                if best < 0 or s < best_s:
+                    best, best_s = k, s
+            if best < 0:
+                return s_in if s_in < max_length else max_length
+            if best_s >= max_length:
+                return max_length
+            if self.tc[3 * t + best] != 0:
+                return best_s
+            e = self.tn[3 * t + best]
+            t, entry, s_in = e // 3, e % 3, best_s
+        return s_in if s_in < max_length else max_length
+
+    def ray_reach(self, faces, directions, max_lengths):
+        """For each edge (a, b) and unit direction, the distance from the edge's midpoint along
+        the direction, through the triangles on that side of it, to the first constrained edge
+        (or the convex hull), at most the given maximum; NaN where (a, b) is not an edge.
+
+        What a straight look off a boundary face sees: another body across a gap, the far
+        side of a concave pocket, or nothing within ``max_lengths``.
+        """
+        cdef const cnp.int64_t[:, ::1] f = np.ascontiguousarray(faces, dtype=np.int64).reshape(-1, 2)
+        cdef const double[:, ::1] d = np.ascontiguousarray(directions, dtype=np.float64).reshape(-1, 2)
+        cdef const double[::1] m = np.ascontiguousarray(max_lengths, dtype=np.float64).reshape(-1)
+        if d.shape[0] != f.shape[0] or m.shape[0] != f.shape[0]:
+            raise ValueError("faces, directions and max_lengths must have one row per face")
+        out = np.full(f.shape[0], np.nan)
+        cdef double[::1] o = out
+        cdef Py_ssize_t i
+        cdef int a, b, code
+        cdef double ox, oy
+        for i in range(f.shape[0]):
+            a, b = <int>f[i, 0], <int>f[i, 1]
+            if not (0 <= a < self.nv and 0 <= b < self.nv) or a == b:
+                continue
+            ox = 0.5 * (self.xy[2 * a] + self.xy[2 * b])
+            oy = 0.5 * (self.xy[2 * a + 1] + self.xy[2 * b + 1])
+            # the triangle to the left of a -> b holds that edge counter-clockwise
+            if (self.xy[2 * b] - self.xy[2 * a]) * d[i, 1] - \
+                    (self.xy[2 * b + 1] - self.xy[2 * a + 1]) * d[i, 0] > 0.0:
+                code = self.find_edge(a, b)
+            else:
+                code = self.find_edge(b, a)
+            if code >= 0:
+                o[i] = self.reach_from_edge(code, ox, oy, d[i, 0], d[i, 1], m[i])
+        return out
+
     def constrained_edges(self):
         """(E, 3) array of (vertex a, vertex b, curve id) for every constrained edge, once."""
         rows = []
