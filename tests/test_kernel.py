@@ -1140,3 +1140,24 @@ def test_ray_reach_stops_at_the_first_boundary_segment(domain: Domain, data) -> 
         expected.append(_brute_reach(domain, a, b, direction, cap))
     reach = tr.ray_reach(np.array(faces), np.array(directions), np.array(longest))
     np.testing.assert_allclose(reach, expected, rtol=1e-7, atol=1e-9)
+
+
+def test_ray_reach_through_vertices_ends_and_never_overstates() -> None:
+    """A ray along a column of free vertices passes exactly through them: the walk still ends
+    (every step goes further along the ray) and never reaches past the wall it faces (it may
+    stop at such a vertex: the reach is then understated, which only lowers a face's node);
+    a ray clear of vertices reaches the wall, and a vertex of a hole on the ray stops it
+    there."""
+    column = [(0.5, y) for y in np.linspace(0.2, 1.8, 9)]
+    domain = Domain([as_points([(0, 0), (1, 0), (2, 0), (2, 2), (1, 2), (0, 2)])],
+                    as_points(column + [(0.4, 1.1), (1.6, 1.1)]))
+    tr, ids = domain.build()
+    reach = tr.ray_reach(np.array([ids[[0, 1]], ids[[1, 2]]]), np.array([[0.0, 1.0]] * 2),
+                         np.array([10.0, 10.0]))
+    assert 0.0 < reach[0] <= 2.0 + 1e-12 and 0.0 < reach[1] <= 2.0 + 1e-12
+    assert reach[1] == pytest.approx(2.0)  # the column is not on this face's normal
+    diamond = as_points([(1.0, 1.0), (0.8, 1.2), (1.0, 1.4), (1.2, 1.2)])  # a hole, clockwise
+    holed = Domain([as_points([(0, 0), (2, 0), (2, 2), (0, 2)]), diamond])
+    tr, ids = holed.build()
+    assert tr.ray_reach(np.array([ids[[0, 1]]]), np.array([[0.0, 1.0]]),
+                        np.array([10.0]))[0] == pytest.approx(1.0)

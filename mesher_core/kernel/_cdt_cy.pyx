@@ -1676,8 +1676,9 @@ cdef class Triangulation:
         constrained edge or leaves the convex hull; at most ``max_length``.
 
         The walk crosses one triangle at a time, leaving each by the edge the ray meets first
-        after the one it came in by. Where rounding leaves no such edge (a ray grazing a vertex)
-        it stops there, which only ever understates the reach.
+        beyond the point where it came in, so every step goes further along the ray and the
+        walk ends. Where no edge is further (a ray through a vertex, into a triangle beside
+        the one it continues in) it stops there, which only ever understates the reach.
         """
         cdef int t = code // 3, entry = code % 3, k, best, a, b, e, steps = 0
         cdef int limit = MAX_WALK_FACTOR * self.nt + 64
@@ -1701,7 +1702,7 @@ cdef class Triangulation:
                 wy = self.xy[2 * a + 1] - oy
                 s = (wx * ey - wy * ex) / den
                 u = (wx * dy - wy * dx) / den
-                if u < -1e-9 or u > 1.0 + 1e-9 or s < s_in:
+                if u < -1e-9 or u > 1.0 + 1e-9 or s <= s_in:
                     continue
                 if best < 0 or s < best_s:
                     best, best_s = k, s
