@@ -551,7 +551,8 @@ def bodies_in_a_row(shapes: list[str], size: float = 0.25, gap_share: float = 0.
 
 # ---------------------------------------------------------------------------- the sweep
 def sweep_cases() -> list[tuple[str, dict]]:
-    """The named documents of the sweep, isotropic (no ``layers``), in a fixed order.
+    """The named documents of the sweep, isotropic (no ``layers``), in a fixed order: the 33
+    of this module, then the 33 of :func:`bench._sweep_geometries_extra.extra_cases`.
 
     No name is part of another, so that a substring filter can pick any case alone.
     """
@@ -635,6 +636,11 @@ def sweep_cases() -> list[tuple[str, dict]]:
     add("ring-island-gap0.014", ring_with_island(0.014))
     add("row-circles-gap0.02", bodies_in_a_row(["circle"] * 4))
     add("row-mixed-gap0.02", bodies_in_a_row(["square", "circle", "triangle", "diamond"]))
+    # A second set, written later and checked against the mesher of its day only as unseen
+    # geometries: CST aerofoils, more multi-element sets, channels, bodies (see its module).
+    from bench._sweep_geometries_extra import extra_cases
+
+    cases.extend(extra_cases())
     names = [name for name, _ in cases]
     clashes = [(a, b) for a in names for b in names if a != b and a in b]
     if clashes:                 # --only SUBSTRING must be able to pick any one case alone

@@ -1,8 +1,9 @@
 """Quality sweep: FroD's largest angles on unseen geometries, against Triangle (not a test).
 
-Meshes every document of :func:`bench._sweep_geometries.sweep_cases` (33 NACA, Joukowski
-and Kármán-Trefftz aerofoils, high-lift sets, channels, blunt bodies, nested and nearly
-touching bodies, of 5,000 to 35,000 FroD triangles) in up to three settings:
+Meshes every document of :func:`bench._sweep_geometries.sweep_cases` (66: NACA, CST, Bezier,
+Joukowski and Kármán-Trefftz aerofoils, high-lift and other multi-element sets, channels,
+blunt bodies, nested and nearly touching bodies, swarms of small bodies, of 5,000 to 60,000
+FroD triangles) in up to three settings:
 
 - ``iso``: the document as it is (isotropic), with FroD and with Triangle ``pq30YY`` (the
   baseline: 30 degree minimum angle, no Steiner point on any curve, so both engines keep
@@ -42,7 +43,7 @@ processes, which alone import ``mesher_core``; the geometries are always this ch
 ``--compare`` prints, run by run, how the largest angle changed between two ``--out``
 files. Everything is deterministic; ``--seed`` reseeds NumPy's and Python's global
 generators before every meshing run in case an engine draws from them. On this machine the
-whole sweep (99 FroD and 33 Triangle runs) takes about 15 s of one core.
+whole sweep (198 FroD and 66 Triangle runs) takes about 30 s of one core.
 """
 
 from __future__ import annotations

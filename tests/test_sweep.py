@@ -1,9 +1,10 @@
-"""The robustness sweep of ``bench/quality.py`` as a regression test: 33 generated geometries
-(NACA sections sharp and blunt, cusped Joukowski and Karman-Trefftz aerofoils, high-lift sets,
-channels, blunt bodies, nested islands), isotropic and with layers at aspect ratios 10 and
-1000, each conforming and within an angle bound a few degrees above what it measured (isotropic
-118.0 at worst since face nodes look straight off their faces for the fluid's reach, 126.9
-before; layered 129.0; Triangle ``pq30YY`` reaches 121.8 on the same isotropic set).
+"""The robustness sweep of ``bench/quality.py`` as a regression test: 66 generated geometries
+(NACA, CST and Bezier sections sharp, blunt and cusped, Joukowski and Karman-Trefftz aerofoils,
+high-lift and other multi-element sets, channels, blunt bodies, nested islands, swarms of
+bodies), isotropic and with layers at aspect ratios 10 and 1000, each conforming and within an
+angle bound a few degrees above what it measured (isotropic 118.2 at worst since face nodes look
+straight off their faces for the fluid's reach, 132.1 before; layered 131.4; Triangle
+``pq30YY`` reaches 148.5 on the same isotropic set).
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import pytest
 
 import mesher_core as mc
 from bench._sweep_geometries import has_walls, sweep_cases, with_layers
-from test_frod import assert_conforming
+from bench.quality import Boundary, check_mesh
 
 #: Largest angle allowed anywhere (degrees), isotropic and layered.
 ISOTROPIC_MAX_ANGLE = 122.0
@@ -32,7 +33,9 @@ def test_sweep_case_conforms_within_its_angle_bound(name, setting):
         document = with_layers(document, max_aspect_ratio=float(setting[2:]))
     geometry = mc.load_geometry(document)
     mesh = mc.generate(geometry)
-    assert_conforming(mesh, geometry)
+    # the sweep's own NumPy checks against the document: edges, orientation, segments, area
+    checks = check_mesh(mesh.points, mesh.triangles, Boundary(document))
+    assert checks["conforming"], checks
     largest = mc.cell_quality(mesh)["max_angle"]
     if setting == "iso":
         assert largest.max() <= ISOTROPIC_MAX_ANGLE
