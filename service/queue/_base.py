@@ -286,35 +286,29 @@ class _VerifiedDigests:
 
     def sha256(self, path: Path) -> str:
         """The SHA-256 of the file at ``path`` (FileNotFoundError if there is none)."""
-        key = str(path)
-        signature = self._signature(path)
+        signature = file_signature(path)
         with self._lock:
-            known = self._known.get(key)
+            known = self._known.get(str(path))
         if known is not None and known[0] == signature:
             return known[1]
         digest = _sha256_of(path)
-        if self._signature(path) == signature:  # not replaced while it was being read
-            with self._lock:
-                if len(self._known) >= self._limit:
-                    self._known.pop(next(iter(self._known)))
-                self._known[key] = (signature, digest)
+        if file_signature(path) == signature:  # not replaced while it was being read
+            self.remember(path, signature, digest)
         return digest
 
     def remember(self, path: Path, signature: Sequence[int], digest: str) -> None:
-        """Take the digest of a file this process did not hash itself: the job process that
-        wrote it hashed the bytes it wrote and read the file's signature after renaming it
-        into place. The same rule then holds as for a file hashed here: any change since, in
-        place or by a rename, changes the signature, and the file is hashed again. So a
-        freshly finished job's first download is not hashed (0.6 ms of server CPU for
-        naca0012-euler's MSH 4.1)."""
+        """Keep ``digest`` for the file at ``path`` while its signature is ``signature``.
+
+        Also for a file this process did not hash itself: the job process that wrote it
+        hashed the bytes it wrote and read the file's signature after renaming it into place.
+        The same rule then holds as for a file hashed here: any change since, in place or by a
+        rename, changes the signature, and the file is hashed again. So a freshly finished
+        job's first download is not hashed (0.6 ms of server CPU for naca0012-euler's MSH
+        4.1)."""
         with self._lock:
             if len(self._known) >= self._limit:
                 self._known.pop(next(iter(self._known)))
             self._known[str(path)] = (tuple(signature), digest)
-
-    @staticmethod
-    def _signature(path: Path) -> tuple[int, int, int, int]:
-        return file_signature(path)
 
 
 def file_signature(path: Path) -> tuple[int, int, int, int]:
