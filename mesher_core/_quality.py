@@ -333,12 +333,13 @@ def _layers(mesh: Mesh, cells: dict[str, np.ndarray], heights: np.ndarray) -> di
             "max_angle": _number(cells["max_angle"][members].max()),
         })
         previous_height = height
+    coverage = layer_coverage(mesh, in_layer)
     return {
         "cells": int(np.count_nonzero(in_layer)),
         "max_angle": _extreme(cells["max_angle"][in_layer], np.max),
         "per_layer": per_layer,
-        "curves_without_layer": _curves_without_layer(mesh, in_layer),
-        "coverage": layer_coverage(mesh, in_layer),
+        "curves_without_layer": _curves_without_layer(coverage),
+        "coverage": coverage,
     }
 
 
@@ -372,19 +373,12 @@ def layer_coverage(mesh: Mesh, in_layer: np.ndarray | None = None
     return coverage
 
 
-def _curves_without_layer(mesh: Mesh, in_layer: np.ndarray) -> list[str]:
-    """Wall and wake curves none of whose faces carries a layer cell: bodies too coarse for
-    layers (strings split at every convex corner of a square of four faces, and a run of one
-    or two faces between corners grows no quad), which would otherwise pass for a layered
-    mesh."""
-    touched = np.zeros(mesh.n_points, dtype=bool)
-    touched[mesh.triangles[in_layer].reshape(-1)] = True
-    bare = []
-    for name, kind in mesh.curve_kinds.items():
-        edges = mesh.boundary_edges[name]
-        if kind in ("wall", "wake") and len(edges) and not np.any(touched[edges].all(axis=1)):
-            bare.append(name)
-    return sorted(bare)
+def _curves_without_layer(coverage: dict[str, dict[str, Any]]) -> list[str]:
+    """Wall and wake curves none of whose faces carries a layer cell (from
+    :func:`layer_coverage`): bodies too coarse for layers (strings split at every convex corner
+    of a square of four faces, and a run of one or two faces between corners grows no quad),
+    which would otherwise pass for a layered mesh."""
+    return sorted(name for name, cover in coverage.items() if cover["faces_with_layer"] == 0)
 
 
 def _seen_angle(apex: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
