@@ -333,10 +333,9 @@ def _honour_faces(tri: Triangulation, graph: BoundaryGraph, kinds: np.ndarray,
     reach = np.nan_to_num(tri.ray_reach(faces, into_fluid, 2.0 * FACE_APEX * length), nan=0.0)
     height = np.minimum(FACE_APEX * length, 0.5 * reach)
     targets = middle + height[:, None] * into_fluid
-    values = length
-    finer = (height > 0) & (field(targets) < FACE_SHARE * values)
+    finer = (height > 0) & (field(targets) < FACE_SHARE * length)
     added = 0
-    for (x, y), value in zip(targets[finer].tolist(), values[finer].tolist()):
+    for (x, y), value in zip(targets[finer].tolist(), length[finer].tolist()):
         if tri.insert_point(x, y) >= 0:
             h.append(value)
             added += 1

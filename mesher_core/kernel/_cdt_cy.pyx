@@ -1686,7 +1686,7 @@ cdef class Triangulation:
         while steps < limit:
             steps += 1
             if self.is_ghost(t):
-                return s_in if s_in < max_length else max_length
+                return min(s_in, max_length)
             best = -1
             for k in range(3):
                 if k == entry:
@@ -1707,14 +1707,14 @@ cdef class Triangulation:
                 if best < 0 or s < best_s:
                     best, best_s = k, s
             if best < 0:
-                return s_in if s_in < max_length else max_length
+                return min(s_in, max_length)
             if best_s >= max_length:
                 return max_length
             if self.tc[3 * t + best] != 0:
                 return best_s
             e = self.tn[3 * t + best]
             t, entry, s_in = e // 3, e % 3, best_s
-        return s_in if s_in < max_length else max_length
+        return min(s_in, max_length)
 
     def ray_reach(self, faces, directions, max_lengths):
         """For each edge (a, b) and unit direction, the distance from the edge's midpoint along
