@@ -92,23 +92,20 @@ def _mesh_command(args: argparse.Namespace) -> int:
     return 0
 
 
-#: A wall or wake with layers on less than this share of its faces is named on stderr.
-BARE_WALL_SHARE = 0.5
-
-
 def _say_bare_walls(source: str, mesh) -> None:
     """One line per wall or wake curve that the layers mostly missed: its faces are finer than
     the first cell height (the longest wall face over the maximum aspect ratio), so the rows
     stopped at once; the user asked for a layered mesh and should not get an isotropic one
     without being told."""
-    from ._quality import layer_coverage
+    from ._quality import curves_with_sparse_layers, layer_coverage
 
-    for name, cover in layer_coverage(mesh).items():
-        if cover["share"] < BARE_WALL_SHARE:
-            print(f"frod: {source}: note: layers cover {cover['faces_with_layer']} of "
-                  f"{cover['faces']} faces of {name!r}: faces much finer than the longest "
-                  f"wall face grow none (a lower max_aspect_ratio, or coarser faces there, "
-                  f"gives them a layer)", file=sys.stderr)
+    coverage = layer_coverage(mesh)
+    for name in curves_with_sparse_layers(coverage, including_bare=True):
+        cover = coverage[name]
+        print(f"frod: {source}: note: layers cover {cover['faces_with_layer']} of "
+              f"{cover['faces']} faces of {name!r}: faces much finer than the longest "
+              f"wall face grow none (a lower max_aspect_ratio, or coarser faces there, "
+              f"gives them a layer)", file=sys.stderr)
 
 
 def _positive_int(text: str) -> int:

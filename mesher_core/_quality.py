@@ -339,6 +339,7 @@ def _layers(mesh: Mesh, cells: dict[str, np.ndarray], heights: np.ndarray) -> di
         "max_angle": _extreme(cells["max_angle"][in_layer], np.max),
         "per_layer": per_layer,
         "curves_without_layer": _curves_without_layer(coverage),
+        "curves_with_sparse_layers": curves_with_sparse_layers(coverage),
         "coverage": coverage,
     }
 
@@ -371,6 +372,21 @@ def layer_coverage(mesh: Mesh, in_layer: np.ndarray | None = None
         coverage[name] = {"faces": int(len(edges)), "faces_with_layer": covered,
                           "share": covered / len(edges)}
     return coverage
+
+
+#: A wall or wake with layer cells on less than this share of its faces has sparse layers: the
+#: report names it (``curves_with_sparse_layers``, ``frod mesh`` and the web report say so).
+SPARSE_LAYER_SHARE = 0.5
+
+
+def curves_with_sparse_layers(coverage: dict[str, dict[str, Any]], *,
+                              including_bare: bool = False) -> list[str]:
+    """Wall and wake curves whose share of faces with a layer cell is below
+    :data:`SPARSE_LAYER_SHARE` (from :func:`layer_coverage`), in coverage order; those with none
+    at all (already in ``curves_without_layer``) only with ``including_bare``."""
+    return [name for name, cover in coverage.items()
+            if cover["share"] < SPARSE_LAYER_SHARE
+            and (including_bare or cover["faces_with_layer"] > 0)]
 
 
 def _curves_without_layer(coverage: dict[str, dict[str, Any]]) -> list[str]:

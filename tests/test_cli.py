@@ -166,8 +166,10 @@ def test_a_wall_the_layers_mostly_missed_is_named_on_stderr(tmp_path, shared_dir
     lines = capsys.readouterr().err.strip().splitlines()
     notes = [line for line in lines if ": note: layers cover" in line]
     assert len(notes) == 1 and "'body'" in notes[0]
-    coverage = json.loads(report.read_text())["layers"]["coverage"]["body"]
+    layers = json.loads(report.read_text())["layers"]
+    coverage = layers["coverage"]["body"]
     assert coverage["faces"] == 210 and coverage["share"] < 0.1
+    assert layers["curves_with_sparse_layers"] == ["body"]
     assert f"{coverage['faces_with_layer']} of 210 faces" in notes[0]
     # the shared layered aerofoil and its wake are covered: no note
     assert _cli.main(["mesh", str(shared_dir / "geometries" / "naca0012-wake-ns.json"), "-o",

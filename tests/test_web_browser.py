@@ -312,7 +312,7 @@ def test_the_report_names_walls_the_layers_mostly_missed(page, servers):
     with _api(home) as api:
         report = api.get(f"/v1/mesh-jobs/{page.get_attribute('#status', 'data-job')}/report").json()
     cover = report["layers"]["coverage"]["body"]
-    assert cover["share"] < 0.5
+    assert cover["share"] < 0.5 and report["layers"]["curves_with_sparse_layers"] == ["body"]
     page.click("#tab-report")
     expect(page.locator("#report")).to_have_attribute("data-ready", "true")
     warning = page.locator("#sparse-layers")

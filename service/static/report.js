@@ -111,8 +111,10 @@ function layerSection(layers) {
     section.append(h("p", { class: "note warning", id: "curves-without-layer" },
       `No layer on ${bare.join(", ")}: too coarse for layers (the method reverts to isotropy at every convex corner).`));
   }
-  const sparse = Object.entries(layers.coverage || {})
-    .filter(([name, cover]) => cover.share < 0.5 && !bare.includes(name));
+  // The report says which curves are sparse (its own threshold), not this page.
+  const coverage = layers.coverage || {};
+  const sparse = (layers.curves_with_sparse_layers || [])
+    .filter((name) => coverage[name]).map((name) => [name, coverage[name]]);
   if (sparse.length) {
     section.append(h("p", { class: "note warning", id: "sparse-layers" },
       `Layers on only ${sparse.map(([name, c]) => `${formatNumber(c.faces_with_layer)} of ${formatNumber(c.faces)} faces of ${name}`).join(", ")}: `,
