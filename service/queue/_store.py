@@ -332,17 +332,13 @@ class JobStore:
 
     @staticmethod
     def _count_finished(db: sqlite3.Connection, status: str, duration: float | None) -> None:
-        def add(name: str, amount: float) -> None:
-            db.execute("INSERT INTO counters (name, value) VALUES (?, ?) ON CONFLICT(name) "
-                       "DO UPDATE SET value = value + excluded.value", (name, amount))
-
-        add(f"finished:{status}", 1)
+        amounts: list[tuple[str, float]] = [(f"finished:{status}", 1)]
         if duration is not None:
-            add("duration_count", 1)
-            add("duration_sum", duration)
-            for le in DURATION_BUCKETS:
-                if duration <= le:
-                    add(f"duration_le:{le}", 1)
+            amounts += [("duration_count", 1), ("duration_sum", duration)]
+            amounts += [(f"duration_le:{le}", 1) for le in DURATION_BUCKETS if duration <= le]
+        # One statement for every counter: a fast job touches all 13 histogram buckets.
+        db.executemany("INSERT INTO counters (name, value) VALUES (?, ?) ON CONFLICT(name) "
+                       "DO UPDATE SET value = value + excluded.value", amounts)
 
     def request_cancel(self, job_id: str, principal: str) -> JobRecord | None:
         """Cancel a queued job at once, or flag a running one for its supervisor."""
