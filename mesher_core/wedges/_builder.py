@@ -47,6 +47,16 @@ RAY_CHUNK = 64
 #: Where a layer thins between close bodies, its thickness changes by at most this much per
 #: unit length along the wall: an abrupt step would leave slivers at the step's corner.
 THICKNESS_SLOPE = 0.5
+#: Towards a convex corner where its string was split, a layer is at most this many times
+#: its wall distance to the corner thick (measured along the string). The column beside the
+#: corner otherwise stood at full height: its side, a ladder of nodes as finely spaced as the
+#: first cells, faced the corner node and one or two isotropic nodes, which fanned out to
+#: it, and where one fan handed over to the next a cell reached 126-131 degrees (sharp
+#: trailing edges, square corners, at aspect ratios 10 and 1000). A node on that side at
+#: height y, seen from the corner at distance x along the wall, makes a cell of about
+#: 90 + atan(y / x) degrees: 0.5 keeps it near 117. The rows the cap takes off are the
+#: outermost, nearly isotropic ones (heights grow geometrically), so the first cells stay.
+CORNER_SLOPE = 0.5
 #: A quad of wedges is built only while it is convex with no corner above this (degrees):
 #: where rows from two faces of a concave corner (a blunt base and the wake leaving it)
 #: converge, the next quad folds flat, and protecting it would keep a 178-degree cell. (The
@@ -124,6 +134,43 @@ def _limit_slope(thickness: np.ndarray, points: np.ndarray, closed: bool) -> np.
             j, k = i % n, (i + 1) % n
             t[j] = min(t[j], t[k] + step[j])
     return t
+
+
+def _corner_cap(points: np.ndarray, corner_ends: tuple[bool, bool]) -> np.ndarray:
+    """The largest layer thickness at each node of an open string: CORNER_SLOPE times the
+    distance along the string to an end that is a convex corner (infinite without one)."""
+    cap = np.full(len(points), np.inf)
+    if len(points) < 2 or not any(corner_ends):
+        return cap
+    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+    if corner_ends[0]:
+        cap = np.minimum(cap, CORNER_SLOPE * along)
+    if corner_ends[1]:
+        cap = np.minimum(cap, CORNER_SLOPE * (along[-1] - along))
+    return cap
+
+
+def _corner_fan(tri: Triangulation, corner: int, ladder: list[int]):
+    """Protect the triangles joining a convex corner node to consecutive nodes of the column
+    beside it; returns their slots and layer indices.
+
+    Left open, the column's side was shared out between the corner and the isotropic nodes
+    the rows later put near its top, and a cell where one took over from the other was
+    obtuse (each fan is fine on its own, the hand-over is not). Held, the corner serves the
+    whole side, whose height :data:`CORNER_SLOPE` bounds, and the isotropic mesh meets one
+    edge from the corner to the column's top. Triangles the triangulation did not make (a
+    node across the corner came nearer) are left to it.
+    """
+    if len(ladder) < 2:
+        return np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64)
+    lower = np.asarray(ladder[:-1], dtype=np.int64)
+    upper = np.asarray(ladder[1:], dtype=np.int64)
+    # a triangle is a quad with a repeated corner: quad_triangles finds its one slot
+    found = tri.quad_triangles(np.column_stack([np.full(len(lower), corner), lower, upper,
+                                                upper]))[:, 0]
+    made = found >= 0
+    tri.protect(found[made])
+    return found[made], np.flatnonzero(made).astype(np.int64)
 
 
 def _in_a_pair(pairs: np.ndarray, left: np.ndarray, right: np.ndarray, n: int) -> np.ndarray:
@@ -237,7 +284,12 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
                        "face": _mean_faces(base, s.closed),
                        "d": np.zeros(len(s.nodes)), "scale": thickness / layers.thickness,
                        "active": active, "passive": passive, "normals": normals,
-                       "h": np.zeros(len(s.nodes)), "h_at": np.full(len(s.nodes), np.inf)})
+                       "h": np.zeros(len(s.nodes)), "h_at": np.full(len(s.nodes), np.inf),
+                       "cap": _corner_cap(base, s.corner_ends),
+                       # the nodes of the column beside each corner end, wall node first
+                       "ladders": {end: [int(s.nodes[end])] for end, at_corner
+                                   in zip((1, len(s.nodes) - 2), s.corner_ends)
+                                   if at_corner and len(s.nodes) > 3}})
     wedge_slots: list[np.ndarray] = []
     wedge_rows: list[np.ndarray] = []
     top_pairs: list[np.ndarray] = []
@@ -265,8 +317,10 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
                 neighbours = np.roll(support, 1) & np.roll(support, -1)
             else:
                 neighbours = np.concatenate([[False], support[:-2] & support[2:], [False]])
+            # Unlike ``limit`` (a thinned layer, whose heights shrink with it), the corner cap
+            # cuts rows off: the first cells keep their heights up to the corner.
             go = (act & neighbours & (v <= widths) & (f["d"] + THICKNESS_SLACK * v < limit)
-                  & (f["scale"] > 0))
+                  & (f["d"] + v <= f["cap"]) & (f["scale"] > 0))
             new_pos = pos + v[:, None] * normals
             if spacing is not None and go.any():
                 top_width = face_widths(new_pos, s.closed)
@@ -336,6 +390,9 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
             f["pos"] = np.where(advanced[:, None], new_pos, pos)
             f["ids"] = np.where(advanced, new_ids, f["ids"])
             f["active"] = advanced
+            for end, ladder in f["ladders"].items():
+                if advanced[end]:
+                    ladder.append(int(f["ids"][end]))
         if not inserted_any:
             break
         result.rows = row + 1
@@ -343,11 +400,26 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
             raise MeshLimitExceeded(f"the mesh would exceed the limit of {max_triangles} "
                                     f"triangles (about {2 * tri.n_vertices} after {row + 1} "
                                     "rows of wedges)")
+    fan_tops = []
+    for f in fronts:
+        for end, ladder in f["ladders"].items():
+            corner = int(f["string"].nodes[0 if end == 1 else -1])
+            slots, rows = _corner_fan(tri, corner, ladder)
+            if not len(slots):
+                continue
+            wedge_slots.append(slots)
+            wedge_rows.append(rows)
+            # The fan's outer edge is a seam like the columns' tops: its last triangle is
+            # reopened with them, even a fan of one (the wall face under it is the corner's,
+            # which had no layer cell before either): a face beside the corner longer than the
+            # spacing there made a long outer edge, and a flat isotropic cell on it (127).
+            fan_tops.append(int(slots[-1]))
     if wedge_slots:
         result.slots = np.concatenate(wedge_slots)
         result.layers = np.concatenate(wedge_rows)
         pairs = np.concatenate(top_pairs)
         # A column of a single wedge keeps it: reopening it would leave that wall no layer.
         latest = np.concatenate([f["top"][f["top_row"] >= 1] for f in fronts])
-        result.outermost = pairs[latest].reshape(-1)
+        result.outermost = np.concatenate([pairs[latest].reshape(-1),
+                                           np.asarray(fan_tops, dtype=np.int64)])
     return result

@@ -38,11 +38,15 @@ class String:
         Whether the last node connects back to the first.
     curves : (n,) int64 array
         Curve index of the face leaving each node (of the face arriving, for the last node).
+    corner_ends : (bool, bool)
+        Whether the first and the last node are a convex corner where the string was split
+        (rather than the end of the wall or wake itself, where it meets another boundary).
     """
 
     nodes: np.ndarray
     closed: bool
     curves: np.ndarray
+    corner_ends: tuple[bool, bool] = (False, False)
 
 
 def _fluid_sides(fluid_triangles: np.ndarray) -> set[tuple[int, int]]:
@@ -139,8 +143,12 @@ def _split_at_corners(chain, closed, faces, pts) -> list[String]:
         corners = [c - r for c in corners] + [n]
     else:
         corners = [0] + corners + [n - 1]
+    last = len(nodes) - 1
     for lo, hi in zip(corners[:-1], corners[1:]):
         if hi - lo >= 1:
+            # a closed chain's pieces end at corners only; an open one's first and last
+            # nodes are where its wall meets another boundary
+            ends = (closed or lo != 0, closed or hi != last)
             pieces.append(String(np.array(nodes[lo:hi + 1], dtype=np.int64), False,
-                                 np.array(curves[lo:hi + 1], dtype=np.int64)))
+                                 np.array(curves[lo:hi + 1], dtype=np.int64), ends))
     return pieces
