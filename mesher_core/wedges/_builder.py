@@ -47,15 +47,17 @@ RAY_CHUNK = 64
 #: Where a layer thins between close bodies, its thickness changes by at most this much per
 #: unit length along the wall: an abrupt step would leave slivers at the step's corner.
 THICKNESS_SLOPE = 0.5
-#: Towards a convex corner where its string was split, a layer is at most this many times
-#: its wall distance to the corner thick (measured along the string). The column beside the
-#: corner otherwise stood at full height: its side, a ladder of nodes as finely spaced as the
-#: first cells, faced the corner node and one or two isotropic nodes, which fanned out to
-#: it, and where one fan handed over to the next a cell reached 126-131 degrees (sharp
-#: trailing edges, square corners, at aspect ratios 10 and 1000). A node on that side at
-#: height y, seen from the corner at distance x along the wall, makes a cell of about
+#: Beside a convex corner where its string was split, a column is at most this many times
+#: its distance to the corner tall. It otherwise stood at the layer's full height (the
+#: corner node never grows, and a string's ends count as growing for the rule that steps a
+#: layer down one row per column): its side, a ladder of nodes as finely spaced as the first
+#: cells, faced the corner node and one or two isotropic nodes, which fanned out to it, and
+#: where one fan handed over to the next a cell reached 126-131 degrees (sharp trailing
+#: edges, square corners, at aspect ratios 10 and 1000). A node on that side at height y,
+#: seen from the corner at distance x along the wall, makes a cell of about
 #: 90 + atan(y / x) degrees: 0.5 keeps it near 117. The rows the cap takes off are the
-#: outermost, nearly isotropic ones (heights grow geometrically), so the first cells stay.
+#: outermost, nearly isotropic ones (heights grow geometrically), so the first cells stay,
+#: and the columns beyond step up one row each.
 CORNER_SLOPE = 0.5
 #: A quad of wedges is built only while it is convex with no corner above this (degrees):
 #: where rows from two faces of a concave corner (a blunt base and the wake leaving it)
@@ -137,16 +139,16 @@ def _limit_slope(thickness: np.ndarray, points: np.ndarray, closed: bool) -> np.
 
 
 def _corner_cap(points: np.ndarray, corner_ends: tuple[bool, bool]) -> np.ndarray:
-    """The largest layer thickness at each node of an open string: CORNER_SLOPE times the
-    distance along the string to an end that is a convex corner (infinite without one)."""
+    """The largest layer thickness at each node of a string: CORNER_SLOPE times its distance
+    to the corner for the node beside an end that is a convex corner, infinite elsewhere
+    (the columns beyond step down to it one row each, as wherever a layer stops)."""
     cap = np.full(len(points), np.inf)
-    if len(points) < 2 or not any(corner_ends):
+    if len(points) < 3:
         return cap
-    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
     if corner_ends[0]:
-        cap = np.minimum(cap, CORNER_SLOPE * along)
+        cap[1] = CORNER_SLOPE * float(np.linalg.norm(points[1] - points[0]))
     if corner_ends[1]:
-        cap = np.minimum(cap, CORNER_SLOPE * (along[-1] - along))
+        cap[-2] = min(cap[-2], CORNER_SLOPE * float(np.linalg.norm(points[-2] - points[-1])))
     return cap
 
 
