@@ -41,44 +41,32 @@ def smooth_isotropic_nodes(tri, first_free: int, sweeps: int) -> int:
     return tri.smooth_nodes(first_free, sweeps)
 
 
-def _drop_unused_points(points: np.ndarray, triangles: np.ndarray, n_boundary: int):
-    """Renumber without the vertex slots no triangle uses (removed wedge nodes); the boundary
-    nodes, which come first, keep their ids."""
-    used = np.zeros(len(points), dtype=bool)
-    used[:n_boundary] = True
-    used[triangles.ravel()] = True
-    if used.all():
-        return points, triangles
-    new_id = np.cumsum(used) - 1
-    return points[used], new_id[triangles]
-
-
-def _layer_labels(slots: np.ndarray, triangles: np.ndarray, protected: np.ndarray,
-                  wedges, outermost_corners: np.ndarray) -> np.ndarray:
+def _layer_labels(tri, slots: np.ndarray, protected: np.ndarray, wedges,
+                  outermost_corners: np.ndarray) -> np.ndarray:
     """The layer index of each final triangle (-1 outside the layers).
 
     A wedge slot still protected holds its wedge (protected triangles never change); a
     reopened one holds it while it has the same corners as before the reopening.
+    ``slots`` is :meth:`Triangulation.triangle_ids`, in increasing order.
     """
     layer = np.full(len(slots), -1, dtype=np.int64)
     if len(wedges.slots) == 0:
         return layer
+    # By slot: which wedge, if any (int32: slot ids of a mesh are far below 2**31, and the
+    # array spans every slot ever made, twice the triangles)
     size = max(int(slots.max(initial=-1)), int(wedges.slots.max())) + 1
-    record = np.full(size, -1, dtype=np.int64)
-    record[wedges.slots] = np.arange(len(wedges.slots))
-    kept = np.zeros(size, dtype=bool)
-    kept[slots[protected != 0]] = True
+    record = np.full(size, -1, dtype=np.int32)
+    record[wedges.slots] = np.arange(len(wedges.slots), dtype=np.int32)
+    k = record[slots]
+    wedge = (k >= 0) & (protected != 0)
     outermost = np.asarray(wedges.outermost, dtype=np.int64)
     if len(outermost):
-        position = np.full(size, -1, dtype=np.int64)
-        position[slots] = np.arange(len(slots))
-        where = position[outermost]
-        live = where >= 0
+        where = np.minimum(np.searchsorted(slots, outermost), max(len(slots) - 1, 0))
+        live = (slots[where] == outermost) if len(slots) else np.zeros(len(outermost), bool)
         same = np.zeros(len(outermost), dtype=bool)
-        same[live] = np.all(triangles[where[live]] == outermost_corners[live], axis=1)
-        kept[outermost[same]] = True
-    k = record[slots]
-    wedge = (k >= 0) & kept[slots]
+        same[live] = np.all(tri.slot_vertices(outermost[live]) == outermost_corners[live],
+                            axis=1)
+        wedge[where[same]] |= k[where[same]] >= 0
     layer[wedge] = wedges.layers[k[wedge]]
     return layer
 
@@ -203,11 +191,12 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
     # Read again even when nothing was removed: a refused removal put its node back into
     # other slots.
     slots = tri.triangle_ids()
-    triangles = tri.slot_vertices(slots)
     protected = (tri.flags(slots) & 2).astype(np.int8)
     if wedges is not None:
-        layer = _layer_labels(slots, triangles, protected, wedges, outermost_corners)
-    points, triangles = _drop_unused_points(tri.points(), triangles, graph.points.shape[0])
+        layer = _layer_labels(tri, slots, protected, wedges, outermost_corners)
+    # Without the vertex slots no triangle uses (removed wedge nodes); the boundary nodes,
+    # which come first, keep their ids.
+    points, triangles = tri.compacted(slots, graph.points.shape[0])
     if max_triangles is not None and len(triangles) > max_triangles:
         raise MeshLimitExceeded(f"the mesh has {len(triangles)} triangles, more than the "
                                 f"limit of {max_triangles}")

@@ -852,6 +852,39 @@ def test_remove_inserted_points(case: tuple[Domain, np.ndarray], seed: int) -> N
     assert_constrained_delaunay_domain(tr, domain, ids)
 
 
+@KERNEL_SETTINGS
+@given(case=domain_and_probes(), seed=seeds)
+def test_compacted_drops_exactly_the_unused_vertex_ids(case: tuple[Domain, np.ndarray],
+                                                       seed: int) -> None:
+    """compacted() against the NumPy form it replaced: after some removals, the vertices no
+    fluid triangle uses are dropped (the first n_keep always kept, with their ids), the rest
+    keep their order, and every triangle keeps its corners' coordinates."""
+    domain, probes = case
+    tr, ids = domain.build()
+    inserted = insert_probes(tr, probes)
+    rng = np.random.default_rng(seed)
+    for v in rng.permutation(inserted)[: rng.integers(0, len(inserted) + 1)].tolist():
+        tr.remove_point(v)
+    slots = tr.triangle_ids()
+    n_keep = int(rng.integers(0, len(ids) + 1))
+    points, triangles = tr.compacted(slots, n_keep)
+    used = np.zeros(len(tr.points()), dtype=bool)
+    used[:n_keep] = True
+    used[tr.slot_vertices(slots).ravel()] = True
+    new_id = np.cumsum(used) - 1
+    np.testing.assert_array_equal(points, tr.points()[used])
+    np.testing.assert_array_equal(triangles, new_id[tr.slot_vertices(slots)])
+    np.testing.assert_array_equal(points[triangles], tr.points()[tr.slot_vertices(slots)])
+
+
+def test_compacted_refuses_a_slot_that_is_not_a_live_finite_triangle() -> None:
+    tr, _ = triangulate(as_points([(0, 0), (1, 0), (0, 1), (1, 1)]))
+    every = tr.triangle_ids(include_outside=True)
+    ghosts = sorted(set(range(int(every.max()) + 8)) - set(every.tolist()))
+    with pytest.raises((ValueError, IndexError)):
+        tr.compacted(np.array(ghosts[:1]), 0)
+
+
 def test_removal_restores_delaunay() -> None:
     """Removing interior vertex 4 (2, 6) must leave the Delaunay triangulation of the rest.
 

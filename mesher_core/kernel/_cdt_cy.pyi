@@ -64,6 +64,9 @@ class Triangulation:
         """Clear the protected flag of triangle slots."""
     def protect(self, triangles: ArrayLike) -> None:
         """Mark triangles (ids from :meth:`triangle_ids`): no later operation may change them."""
+    def compacted(self, triangle_ids: ArrayLike, n_keep: int
+                  ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """Points and triangles of the slots without unused vertex ids (ids < n_keep kept)."""
     def points(self) -> NDArray[np.float64]:
         """(n_vertices, 2) copy of the vertex coordinates."""
     def triangle_ids(self, include_outside: bool = False) -> NDArray[np.int64]:

@@ -1593,6 +1593,50 @@ cdef class Triangulation:
             o[k, 2] = self.tv[3 * t + 2]
         return out
 
+    def compacted(self, triangle_ids, int n_keep):
+        """``(points, triangles)`` of the given slots, without the vertex ids no slot uses.
+
+        Vertex ids below ``n_keep`` (the boundary nodes) are kept, used or not, and keep their
+        ids; the others keep their order. One pass over the slots and one over the vertices:
+        the NumPy form (scatter the used ids, prefix sum, gather every corner) took 30 ms of a
+        mesh of a million triangles, most of it to drop the two removed wedge nodes it had.
+        """
+        cdef const cnp.int64_t[::1] ids = _slot_ids(self, triangle_ids)
+        cdef Py_ssize_t k, n = ids.shape[0]
+        cdef long long t
+        cdef int i, v, m = 0
+        renumber = np.zeros(self.nv, dtype=np.int64)
+        cdef cnp.int64_t[::1] new_id = renumber
+        for i in range(min(n_keep, self.nv)):
+            new_id[i] = 1
+        for k in range(n):
+            t = ids[k]
+            for i in range(3):
+                v = self.tv[3 * t + i]
+                if not (0 <= v < self.nv) or (self.tf[t] & T_DEAD):
+                    raise ValueError(f"slot {t} is not a live finite triangle")
+                new_id[v] = 1
+        for v in range(self.nv):
+            if new_id[v]:
+                new_id[v] = m
+                m += 1
+            else:
+                new_id[v] = -1
+        points = np.empty((m, 2), dtype=np.float64)
+        cdef double[:, ::1] p = points
+        for v in range(self.nv):
+            if new_id[v] >= 0:
+                p[new_id[v], 0] = self.xy[2 * v]
+                p[new_id[v], 1] = self.xy[2 * v + 1]
+        triangles = np.empty((n, 3), dtype=np.int64)
+        cdef cnp.int64_t[:, ::1] o = triangles
+        for k in range(n):
+            t = ids[k]
+            o[k, 0] = new_id[self.tv[3 * t]]
+            o[k, 1] = new_id[self.tv[3 * t + 1]]
+            o[k, 2] = new_id[self.tv[3 * t + 2]]
+        return points, triangles
+
     def reopen(self, triangles):
         """Unprotect the given triangle slots and flip their edges until locally Delaunay."""
         cdef const cnp.int64_t[::1] ids = np.ascontiguousarray(triangles,
