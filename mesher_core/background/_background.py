@@ -199,30 +199,30 @@ def _add_stretched_rim(tri: Triangulation, geometry: Geometry, graph: BoundaryGr
     """
     delta = geometry.layers.thickness
     kinds = np.array([c.kind for c in geometry.curves])
-    points = tri.points()
-    triangles = tri.triangles()
-    stretched = {}
-    for (a, b), k in zip(graph.segments.tolist(), graph.segment_curve.tolist()):
-        if kinds[k] in ("wall", "wake"):
-            stretched[(a, b)] = stretched[(b, a)] = True
     longest = longest_wall_face(kinds, graph)
     if longest is None:
         return 0
-    centre, radius = _circumcircles(points, triangles)
+    points = tri.points()
+    triangles = tri.triangles()
+    _, radius = _circumcircles(points, triangles)
+    # Wall and wake faces, both ways, as keys a * n + b of directed edges; every edge of each
+    # triangle big enough, in triangle order then edge order (the order the nodes go in).
+    n = np.int64(len(points))
+    faces = graph.segments[np.isin(kinds[graph.segment_curve], ["wall", "wake"])].astype(np.int64)
+    face_keys = np.concatenate([faces[:, 0] * n + faces[:, 1], faces[:, 1] * n + faces[:, 0]])
+    u = triangles.astype(np.int64)
+    v = np.roll(u, -1, axis=1)
+    on_face = np.isin(u * n + v, face_keys) & (radius >= delta)[:, None]
+    tails, heads = u[on_face], v[on_face]
+    pu, pv = points[tails], points[heads]
+    d = pv - pu
+    normal = np.column_stack([-d[:, 1], d[:, 0]]) / np.hypot(d[:, 0], d[:, 1])[:, None]
+    nodes = 0.5 * (pu + pv) + delta * normal   # a layer thickness into the triangle (CCW)
     added = 0
-    for t, corners in enumerate(triangles.tolist()):
-        if radius[t] < delta:
-            continue
-        for u, v in ((corners[0], corners[1]), (corners[1], corners[2]), (corners[2], corners[0])):
-            if (u, v) not in stretched:
-                continue
-            pu, pv = points[u], points[v]
-            d = pv - pu
-            normal = np.array([-d[1], d[0]]) / np.hypot(*d)   # into this triangle (CCW)
-            x, y = 0.5 * (pu + pv) + delta * normal
-            if tri.insert_point(float(x), float(y)) >= 0:
-                h.append(max(0.5 * (h[u] + h[v]), longest))
-                added += 1
+    for (x, y), a, b in zip(nodes.tolist(), tails.tolist(), heads.tolist()):
+        if tri.insert_point(x, y) >= 0:
+            h.append(max(0.5 * (h[a] + h[b]), longest))
+            added += 1
     return added
 
 
