@@ -264,6 +264,66 @@ def test_wedge_quad_shape_test_matches_a_plain_reference():
         np.testing.assert_allclose(face_widths(pos, closed), expected, rtol=1e-15)
 
 
+def _first_faces_hit_reference(origins, normals, own, segments, points, reach, chunk):
+    """The wedge builder's former NumPy ray cast, kept as the reference of its C loop."""
+    a, b = points[segments[:, 0]], points[segments[:, 1]]
+    lo_seg, hi_seg = np.minimum(a, b), np.maximum(a, b)
+    free = np.full(len(origins), np.inf)
+    face = np.full(len(origins), -1)
+    for start in range(0, len(origins), chunk):
+        o, n = origins[start:start + chunk], normals[start:start + chunk]
+        lo, hi = o.min(axis=0) - reach, o.max(axis=0) + reach
+        near = np.flatnonzero(np.all(hi_seg >= lo, axis=1) & np.all(lo_seg <= hi, axis=1))
+        if near.size == 0:
+            continue
+        e = b[near] - a[near]
+        w = a[near][None, :, :] - o[:, None, :]
+        denom = n[:, None, 0] * e[None, :, 1] - n[:, None, 1] * e[None, :, 0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (w[..., 0] * e[None, :, 1] - w[..., 1] * e[None, :, 0]) / denom
+            u = (w[..., 0] * n[:, None, 1] - w[..., 1] * n[:, None, 0]) / denom
+        hit = (np.abs(denom) > 0) & (t > 0) & (u >= 0) & (u <= 1)
+        mine = own[start:start + chunk]
+        hit &= (segments[near, 0][None, :] != mine[:, None])
+        hit &= (segments[near, 1][None, :] != mine[:, None])
+        t = np.where(hit, t, np.inf)
+        k = np.argmin(t, axis=1)
+        best = t[np.arange(len(o)), k]
+        free[start:start + chunk] = best
+        face[start:start + chunk] = np.where(np.isfinite(best), near[k], -1)
+    return free, face
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_wedge_builders_ray_cast_matches_its_numpy_reference(seed):
+    """Rays from the nodes of a wavy closed string along rough normals, against its own faces
+    and a few random segments (some through the nodes, some parallel to rays): the same
+    distances bit for bit and the same first face, ties going to the lower index."""
+    from mesher_core.wedges._quads_cy import first_faces_hit
+
+    rng = np.random.default_rng(seed)
+    n = 150
+    angle = np.sort(rng.uniform(0, 2 * np.pi, n))
+    radius = 1 + 0.3 * np.sin(5 * angle)
+    string = np.column_stack([radius * np.cos(angle), radius * np.sin(angle)])
+    loose = rng.uniform(-1.5, 1.5, size=(40, 2))
+    loose[:10] = string[rng.integers(0, n, 10)]          # segments starting at string nodes
+    points = np.vstack([string, loose, loose[::-1] + rng.normal(scale=0.2, size=(40, 2))])
+    segments = np.vstack([np.column_stack([np.arange(n), (np.arange(n) + 1) % n]),
+                          np.column_stack([n + np.arange(40), n + 40 + np.arange(40)])])
+    normals = rng.normal(size=(n, 2))
+    normals[::7] = [1.0, 0.0]                             # rays parallel to some segments
+    normals /= np.linalg.norm(normals, axis=1)[:, None]
+    own = np.arange(n)
+    for reach, chunk in ((0.3, 16), (5.0, 64), (0.05, 1)):
+        free, face = first_faces_hit(string, normals, own, segments, points, reach, chunk)
+        want_free, want_face = _first_faces_hit_reference(string, normals, own, segments,
+                                                          points, reach, chunk)
+        np.testing.assert_array_equal(free, want_free)
+        np.testing.assert_array_equal(face, want_face)
+        assert 0 < np.count_nonzero(face >= 0) < n or reach == 5.0
+
+
 def test_wedge_quad_shape_test_refuses_folded_and_flat_quads():
     from mesher_core.wedges._quads_cy import well_shaped_pairs
 

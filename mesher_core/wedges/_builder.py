@@ -21,7 +21,7 @@ from .._geometry import BoundaryGraph, Geometry
 from ..kernel._cdt_cy import Triangulation
 from ..background._spacing_cy import GRADIENT_LIMIT
 from ._law import LayerLaw, longest_wall_face
-from ._quads_cy import face_widths, well_shaped_pairs
+from ._quads_cy import face_widths, first_faces_hit, well_shaped_pairs
 from ._strings import String, build_strings
 
 __all__ = ["WedgeLayers", "build_wedges", "RAY_SHARE_STRETCHED", "RAY_SHARE_OTHER"]
@@ -192,41 +192,15 @@ def _free_distance(origins: np.ndarray, normals: np.ndarray, own: np.ndarray,
     Faces incident to the ray's own node are skipped. Nodes are handled in spatially compact
     chunks (they come in string order) against the faces near the chunk only.
     """
+    free, face = first_faces_hit(origins, normals, own, graph.segments, graph.points, reach,
+                                 RAY_CHUNK)
+    found = face >= 0
     pts = graph.points
-    a = pts[graph.segments[:, 0]]
-    b = pts[graph.segments[:, 1]]
-    lo_seg = np.minimum(a, b)
-    hi_seg = np.maximum(a, b)
-    free = np.full(len(origins), np.inf)
-    kind = np.zeros(len(origins), dtype=bool)
+    lengths = np.linalg.norm(pts[graph.segments[face[found], 1]]
+                             - pts[graph.segments[face[found], 0]], axis=1)
     hit_length = np.zeros(len(origins))
-    seg_length = np.linalg.norm(b - a, axis=1)
-    for start in range(0, len(origins), RAY_CHUNK):
-        o = origins[start:start + RAY_CHUNK]
-        n = normals[start:start + RAY_CHUNK]
-        lo = o.min(axis=0) - reach
-        hi = o.max(axis=0) + reach
-        near = np.flatnonzero(np.all(hi_seg >= lo, axis=1) & np.all(lo_seg <= hi, axis=1))
-        if near.size == 0:
-            continue
-        sa, sb = a[near], b[near]
-        e = sb - sa                                   # (S, 2)
-        w = sa[None, :, :] - o[:, None, :]            # (C, S, 2)
-        denom = n[:, None, 0] * e[None, :, 1] - n[:, None, 1] * e[None, :, 0]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = (w[..., 0] * e[None, :, 1] - w[..., 1] * e[None, :, 0]) / denom
-            u = (w[..., 0] * n[:, None, 1] - w[..., 1] * n[:, None, 0]) / denom
-        hit = (np.abs(denom) > 0) & (t > 0) & (u >= 0) & (u <= 1)
-        mine = own[start:start + RAY_CHUNK]
-        hit &= (graph.segments[near, 0][None, :] != mine[:, None])
-        hit &= (graph.segments[near, 1][None, :] != mine[:, None])
-        t = np.where(hit, t, np.inf)
-        k = np.argmin(t, axis=1)
-        best = t[np.arange(len(o)), k]
-        free[start:start + RAY_CHUNK] = best
-        kind[start:start + RAY_CHUNK] = stretched_segment[near][k] & np.isfinite(best)
-        hit_length[start:start + RAY_CHUNK] = np.where(np.isfinite(best), seg_length[near][k], 0)
-    return free, kind, hit_length
+    hit_length[found] = lengths
+    return free, found & stretched_segment[np.maximum(face, 0)], hit_length
 
 
 def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,

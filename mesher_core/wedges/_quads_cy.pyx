@@ -7,7 +7,7 @@ cost more than the tests themselves. The arithmetic is written in the same order
 NumPy version, so the results are the same bit for bit.
 """
 
-from libc.math cimport sqrt, cos, M_PI
+from libc.math cimport sqrt, cos, fabs, INFINITY, M_PI
 import numpy as np
 cimport numpy as cnp
 
@@ -95,3 +95,77 @@ def well_shaped_pairs(pos, new_pos, go, bint closed, double max_angle):
             x[3] = q[k, 0]; y[3] = q[k, 1]
             o[k] = _quad_well_shaped(x, y, limit)
     return out
+
+
+def first_faces_hit(origins, normals, own, segments, points, double reach,
+                    Py_ssize_t chunk):
+    """Distance along each node's normal ray to the first boundary segment it crosses, and
+    that segment's index (-1: none).
+
+    Segments incident to the ray's own node ``own[i]`` are skipped. The nodes go in chunks of
+    ``chunk`` consecutive ones (string order keeps a chunk compact), each against the segments
+    whose bounding box meets the chunk's widened by ``reach`` only, the lowest index first
+    among equally near ones. The arithmetic is that of the NumPy version this replaced (its
+    arrays of chunk x segments cost 50 ms of a million-triangle mesh), in the same order.
+    """
+    cdef const double[:, ::1] o = np.ascontiguousarray(origins, dtype=np.float64)
+    cdef const double[:, ::1] nr = np.ascontiguousarray(normals, dtype=np.float64)
+    cdef const cnp.int64_t[::1] mine = np.ascontiguousarray(own, dtype=np.int64)
+    cdef const cnp.int64_t[:, ::1] seg = np.ascontiguousarray(segments, dtype=np.int64)
+    cdef const double[:, ::1] p = np.ascontiguousarray(points, dtype=np.float64)
+    cdef Py_ssize_t n = o.shape[0], n_seg = seg.shape[0], start, end, i, j, s, m
+    free = np.full(n, np.inf)
+    hit = np.full(n, -1, dtype=np.int64)
+    near_owner = np.empty(n_seg, dtype=np.int64)
+    cdef double[::1] f = free
+    cdef cnp.int64_t[::1] h = hit
+    cdef cnp.int64_t[::1] near = near_owner
+    cdef double lox, loy, hix, hiy, ax, ay, bx, by, ex, ey, wx, wy, denom, t, u, best
+    cdef long long a, b, k
+    if chunk < 1:
+        raise ValueError("chunk must be at least 1")
+    with nogil:
+        start = 0
+        while start < n:
+            end = start + chunk if start + chunk < n else n
+            lox = o[start, 0]; loy = o[start, 1]; hix = lox; hiy = loy
+            for i in range(start + 1, end):
+                lox = o[i, 0] if o[i, 0] < lox else lox
+                loy = o[i, 1] if o[i, 1] < loy else loy
+                hix = o[i, 0] if o[i, 0] > hix else hix
+                hiy = o[i, 1] if o[i, 1] > hiy else hiy
+            lox = lox - reach; loy = loy - reach; hix = hix + reach; hiy = hiy + reach
+            m = 0
+            for s in range(n_seg):
+                ax = p[seg[s, 0], 0]; ay = p[seg[s, 0], 1]
+                bx = p[seg[s, 1], 0]; by = p[seg[s, 1], 1]
+                if ((ax if ax > bx else bx) >= lox and (ay if ay > by else by) >= loy
+                        and (ax if ax < bx else bx) <= hix and (ay if ay < by else by) <= hiy):
+                    near[m] = s
+                    m += 1
+            for i in range(start, end):
+                best = INFINITY
+                k = -1
+                for j in range(m):
+                    s = near[j]
+                    a = seg[s, 0]
+                    b = seg[s, 1]
+                    if a == mine[i] or b == mine[i]:
+                        continue
+                    ax = p[a, 0]; ay = p[a, 1]
+                    ex = p[b, 0] - ax
+                    ey = p[b, 1] - ay
+                    wx = ax - o[i, 0]
+                    wy = ay - o[i, 1]
+                    denom = nr[i, 0] * ey - nr[i, 1] * ex
+                    if not (fabs(denom) > 0.0):
+                        continue
+                    t = (wx * ey - wy * ex) / denom
+                    u = (wx * nr[i, 1] - wy * nr[i, 0]) / denom
+                    if t > 0.0 and u >= 0.0 and u <= 1.0 and t < best:
+                        best = t
+                        k = s
+                f[i] = best
+                h[i] = k
+            start = end
+    return free, hit
