@@ -58,8 +58,12 @@ class Triangulation:
         """(Q, 2) slots of the triangles made only of each quad's 4 vertices (-1: missing)."""
     def slot_vertices(self, triangle_ids: ArrayLike) -> NDArray[np.int64]:
         """(n, 3) vertex ids of triangle slots."""
-    def reopen(self, triangles: ArrayLike) -> None:
-        """Unprotect triangle slots and flip them to locally Delaunay."""
+    def reopen(self, triangles: ArrayLike, max_angle: float = 180.0) -> None:
+        """Unprotect triangle slots and flip them to locally Delaunay, leaving out flips that
+        would make an angle above ``max_angle`` degrees where the pair had none."""
+    def flip_ties(self, triangles: ArrayLike, tie_angle: float) -> int:
+        """Flip edges of the slots (and those the flips make) whose quads are within
+        ``tie_angle`` degrees of co-circular where that lowers the largest angle; the flips."""
     def unprotect(self, triangles: ArrayLike) -> None:
         """Clear the protected flag of triangle slots."""
     def protect(self, triangles: ArrayLike) -> None:

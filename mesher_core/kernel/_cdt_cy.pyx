@@ -10,7 +10,7 @@ turn into :class:`mesher_core.TriangulationError`.
 cimport cython
 from libc.stdlib cimport malloc, calloc, realloc, free
 from libc.string cimport memset
-from libc.math cimport sqrt, isfinite, acos, cos, M_PI
+from libc.math cimport sqrt, isfinite, acos, cos, atan2, fabs, M_PI
 import numpy as np
 cimport numpy as cnp
 
@@ -32,6 +32,26 @@ cdef inline int grow_to(int cap, int n) noexcept nogil:
     while cap < n:
         cap *= 2
     return cap
+
+
+cdef inline double _angle_at(const double* xy, int p, int a, int b) noexcept nogil:
+    """The angle (radians) at p of the triangle (p, a, b)."""
+    cdef double ux = xy[2 * a] - xy[2 * p], uy = xy[2 * a + 1] - xy[2 * p + 1]
+    cdef double wx = xy[2 * b] - xy[2 * p], wy = xy[2 * b + 1] - xy[2 * p + 1]
+    return atan2(fabs(ux * wy - uy * wx), ux * wx + uy * wy)
+
+
+cdef inline double _largest_angle(const double* xy, int a, int b, int c) noexcept nogil:
+    return max(_angle_at(xy, a, b, c), _angle_at(xy, b, c, a), _angle_at(xy, c, a, b))
+
+
+cdef bint _flip_makes_obtuse(const double* xy, int p, int a, int b, int w,
+                            double limit) noexcept nogil:
+    """Whether flipping edge a-b of the triangles (p, a, b) and (w, b, a) to p-w makes a
+    triangle with an angle above ``limit`` (radians) and raises the pair's largest angle."""
+    cdef double after = max(_largest_angle(xy, p, a, w), _largest_angle(xy, p, w, b))
+    return (after > limit
+            and after > max(_largest_angle(xy, p, a, b), _largest_angle(xy, w, b, a)))
 
 
 # Walks longer than this many steps fall back to a scan: a guard against a kernel bug, not a
@@ -1637,13 +1657,26 @@ cdef class Triangulation:
             o[k, 2] = new_id[self.tv[3 * t + 2]]
         return points, triangles
 
-    def reopen(self, triangles):
-        """Unprotect the given triangle slots and flip their edges until locally Delaunay."""
+    def reopen(self, triangles, double max_angle=180.0):
+        """Unprotect the given triangle slots and flip their edges until locally Delaunay.
+
+        Parameters
+        ----------
+        triangles : array_like of int
+            Triangle slots.
+        max_angle : float
+            Degrees. A Delaunay flip that would make a triangle with a larger angle, where
+            the pair of triangles had none as large, is left out (180: plain Delaunay
+            flips). Leaving flips out still ends (each flip made lifts the sorted angles of
+            its quad), and the cavities of later insertions are checked to be star-shaped
+            anyway (protected triangles are not Delaunay either).
+        """
         cdef const cnp.int64_t[::1] ids = np.ascontiguousarray(triangles,
                                                                dtype=np.int64).reshape(-1)
         cdef Py_ssize_t i
         cdef long long t
-        cdef int k = 0
+        cdef int k = 0, n, e, tt, j, t2, w, guard = 0
+        cdef double limit = max_angle * M_PI / 180.0
         if self.reserve_int(&self.queue, &self.queue_cap, 3 * <int>ids.shape[0] + 4) != 0:
             raise MemoryError()
         for i in range(ids.shape[0]):
@@ -1651,7 +1684,101 @@ cdef class Triangulation:
             if 0 <= t < self.nt and not (self.tf[t] & T_DEAD):
                 self.tf[t] &= ~T_PROTECTED
                 k = self.queue_edges(k, t)
-        self.legalize(k)
+        if not limit < M_PI:
+            self.legalize(k)
+            return
+        # legalize() with the angle limit
+        n = k
+        with nogil:
+            while n > 0:
+                n -= 1
+                e = self.queue[n]
+                tt = e // 3
+                j = e % 3
+                if self.tf[tt] & T_DEAD:
+                    continue
+                if self.locally_delaunay(tt, j) or not self.flippable(tt, j):
+                    continue
+                w = self.tv[self.tn[e]]
+                if _flip_makes_obtuse(self.xy, self.tv[e], self.tv[3 * tt + nxt(j)],
+                                      self.tv[3 * tt + prv(j)], w, limit):
+                    continue
+                guard += 1
+                if guard > 64 * (self.nt + 16):
+                    break
+                t2 = self.flip(tt, j)
+                if self.reserve_int(&self.queue, &self.queue_cap, n + 4) != 0:
+                    break
+                self.queue[n] = 3 * tt
+                self.queue[n + 1] = 3 * tt + 2
+                self.queue[n + 2] = 3 * t2
+                self.queue[n + 3] = 3 * t2 + 1
+                n += 4
+
+    def flip_ties(self, triangles, double tie_angle):
+        """Flip the edges of the given triangle slots whose quads are within ``tie_angle``
+        degrees of co-circular (the two angles facing the edge sum to within ``tie_angle`` of
+        180) where that lowers the quad's largest angle, and the edges those flips make;
+        returns the number of flips.
+
+        Delaunay all but ties there (either diagonal gives nearly the same smallest angle),
+        and any later re-triangulation (a node removed, moved or inserted nearby) may have
+        broken the tie either way. Constrained edges, protected and outside triangles are
+        left alone. Each flip lowers the larger of the quad's largest angles, so the flips
+        end.
+        """
+        cdef const cnp.int64_t[::1] ids = np.ascontiguousarray(triangles,
+                                                               dtype=np.int64).reshape(-1)
+        cdef Py_ssize_t i
+        cdef long long t
+        cdef int k = 0, n, e, tt, j, t2, p, a, b, w, flips = 0, guard = 0
+        cdef double tie = tie_angle * M_PI / 180.0
+        cdef double before, after, facing
+        if not tie > 0.0:
+            return 0
+        if self.reserve_int(&self.queue, &self.queue_cap, 3 * <int>ids.shape[0] + 4) != 0:
+            raise MemoryError()
+        for i in range(ids.shape[0]):
+            t = ids[i]
+            if 0 <= t < self.nt and not (self.tf[t] & (T_DEAD | T_PROTECTED | T_OUTSIDE)):
+                k = self.queue_edges(k, t)
+        n = k
+        with nogil:
+            while n > 0:
+                n -= 1
+                e = self.queue[n]
+                tt = e // 3
+                j = e % 3
+                if self.tf[tt] & (T_DEAD | T_PROTECTED | T_OUTSIDE) or self.tc[e] != 0:
+                    continue
+                t2 = self.tn[e] // 3
+                if (self.tf[t2] & (T_PROTECTED | T_OUTSIDE) or self.is_ghost(tt)
+                        or self.is_ghost(t2) or not self.flippable(tt, j)):
+                    continue
+                p = self.tv[3 * tt + j]
+                a = self.tv[3 * tt + nxt(j)]
+                b = self.tv[3 * tt + prv(j)]
+                w = self.tv[self.tn[e]]
+                facing = _angle_at(self.xy, p, a, b) + _angle_at(self.xy, w, b, a)
+                if fabs(facing - M_PI) >= tie:
+                    continue
+                before = max(_largest_angle(self.xy, p, a, b), _largest_angle(self.xy, w, b, a))
+                after = max(_largest_angle(self.xy, p, a, w), _largest_angle(self.xy, p, w, b))
+                if not after < before:
+                    continue
+                guard += 1
+                if guard > 64 * (self.nt + 16):
+                    break
+                t2 = self.flip(tt, j)
+                flips += 1
+                if self.reserve_int(&self.queue, &self.queue_cap, n + 4) != 0:
+                    break
+                self.queue[n] = 3 * tt
+                self.queue[n + 1] = 3 * tt + 2
+                self.queue[n + 2] = 3 * t2
+                self.queue[n + 3] = 3 * t2 + 1
+                n += 4
+        return flips
 
     def _set_protected(self, triangles, bint on):
         cdef const cnp.int64_t[::1] ids = np.ascontiguousarray(triangles,
