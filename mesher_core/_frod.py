@@ -19,7 +19,7 @@ from .frontal import (CLOSE_ANGLE, FLAT_CORNER_CLEANUP_ANGLE, MAX_CLOSING_ROWS, 
                       relieve_obtuse_cells, remove_flat_corners, remove_spikes)
 from .wedges import build_wedges
 
-__all__ = ["frod_mesh", "MAX_ROWS", "MAX_RESTARTS", "SMOOTHING_SWEEPS"]
+__all__ = ["frod_mesh", "MAX_ROWS", "MAX_RESTARTS", "SEAM_TIE_ANGLE", "SMOOTHING_SWEEPS"]
 
 #: A guard, never reached on sane input: fronts advance one spacing per row.
 MAX_ROWS = 100_000
@@ -29,6 +29,16 @@ MAX_ROWS = 100_000
 SMOOTHING_SWEEPS = 2
 #: Restart rows for stalled fronts (``FrontalRows.prepare_restart``), each for all of them.
 MAX_RESTARTS = 8
+#: Degrees: at the end, an edge of a cell above the closing angle is flipped where the two
+#: angles facing it sum to within this of 180 and the flip lowers the larger of its two
+#: cells' largest angles. Four corners that near co-circular give either diagonal nearly the
+#: same smallest angle (exactly the same when co-circular; a flip's gain is below the excess
+#: of that sum over 180), so Delaunay is all but indifferent while the largest angles can be
+#: 35 degrees apart. Where a layer steps down a row in a gap, the reopened outermost wedge
+#: and the front node below it are such a quad (the node's altitude is about half the
+#: wedge's width); a closing node put in and taken out again (flat on the wedge's face)
+#: re-triangulated it to the diagonal that left 130 degrees at the step's corner.
+SEAM_TIE_ANGLE = 5.0
 
 
 def smooth_isotropic_nodes(tri, first_free: int, sweeps: int) -> int:
@@ -163,7 +173,12 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
     if wedges is not None:
         # The fronts started from the layer's protected edge; now the seam may flip to Delaunay.
         outermost_corners = tri.slot_vertices(wedges.outermost)
-        tri.reopen(wedges.outermost)
+        # ... but not by a flip that makes a cell above the closing angle out of two that were
+        # not: where a layer steps down a row, such a flip put a front node opposite the
+        # taller column's side, one row high (130 degrees at its corner), and neither closing
+        # rows (the circumcentre lies flat against the layer's face) nor relief (its corners
+        # are wedge nodes) could take it back.
+        tri.reopen(wedges.outermost, CLOSE_ANGLE)
         lap("seam reopened")
         # Cells squeezed against a layer's edge (layers of close bodies, steps where a layer
         # thins) have their circumcentre inside the layer: now it may take a closing node,
@@ -186,6 +201,11 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
                                         keep_worst=True)
     lap("relief")
     smoothed = smooth_isotropic_nodes(tri, graph.points.shape[0], smoothing_sweeps)
+    # Last: every re-triangulation before (relief's trial moves, removals, smoothing) breaks
+    # Delaunay ties its own way. Only layered meshes have had such ties left over.
+    tie_flips = 0
+    if wedges is not None:
+        tie_flips = tri.flip_ties(rows.obtuse_triangles(), SEAM_TIE_ANGLE)
     if smoothing_sweeps:
         lap("smoothing")
     # Read again even when nothing was removed: a refused removal put its node back into
@@ -212,7 +232,7 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
               "nodes_inserted": rows.nodes, "discarded": rows.discarded, "merged": rows.merged,
               "splits": rows.splits, "insert_failures": rows.failed,
               "closing_rows": rows.closing_rows, "restarts": restarts,
-              "smoothing_moves": smoothed,
+              "smoothing_moves": smoothed, "tie_flips": tie_flips,
               "relief_moves": relieved, "spikes_removed": spikes,
               "flat_corners_removed": flat_corners,
               "repair_nodes": background.repair_nodes,
