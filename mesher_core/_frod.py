@@ -185,7 +185,11 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
         # which gives up the reopened wedges around it.
         close()
         lap("closing rows")
-    relieved = relieve_obtuse_cells(tri, rows.obtuse_triangles(), n_before_rows, CLOSE_ANGLE)
+    obtuse = rows.obtuse_triangles()
+    # their corners keep their ids through the passes below (slots do not): the tie flips at
+    # the end look around them, instead of scanning the mesh again
+    obtuse_corners = np.unique(tri.slot_vertices(obtuse))
+    relieved = relieve_obtuse_cells(tri, obtuse, n_before_rows, CLOSE_ANGLE)
     # Spikes come from the reopened seam (an isotropic mesh had none in a sweep of 59
     # geometries), and counting every node's cells costs 1 % of a large mesh's time.
     spikes = 0
@@ -202,10 +206,11 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
     lap("relief")
     smoothed = smooth_isotropic_nodes(tri, graph.points.shape[0], smoothing_sweeps)
     # Last: every re-triangulation before (relief's trial moves, removals, smoothing) breaks
-    # Delaunay ties its own way. Only layered meshes have had such ties left over.
+    # Delaunay ties its own way, around the cells the closing rows could not refine. Only
+    # layered meshes have had such ties left over.
     tie_flips = 0
     if wedges is not None:
-        tie_flips = tri.flip_ties(rows.obtuse_triangles(), SEAM_TIE_ANGLE)
+        tie_flips = tri.flip_ties(obtuse_corners, SEAM_TIE_ANGLE)
     if smoothing_sweeps:
         lap("smoothing")
     # Read again even when nothing was removed: a refused removal put its node back into

@@ -76,20 +76,20 @@ def test_flip_ties_takes_the_diagonal_with_the_smaller_largest_angle():
     quad = lambda t: t[np.isin(t, [0, 1, 2, 3]).all(axis=1)]
     before = _angles(_TIE, quad(tri.triangles())).max()
     assert before > 125.0                       # Delaunay took the flat diagonal 0-2
-    assert tri.flip_ties(tri.triangle_ids(), 5.0) == 1
+    assert tri.flip_ties(np.arange(len(_TIE)), 5.0) == 1
     assert _angles(_TIE, quad(tri.triangles())).max() < 115.0
     assert tri.check()
     # outside the tie band nothing flips, however much the largest angle would gain
     again = Triangulation()
     again.insert_points(_TIE, spatial_sort=False)
-    assert again.flip_ties(again.triangle_ids(), 2.0) == 0
+    assert again.flip_ties(np.arange(len(_TIE)), 2.0) == 0
 
 
 @pytest.mark.parametrize("max_angle, flat", [(180.0, True), (120.0, False)])
 def test_reopen_leaves_out_flips_that_make_an_obtuse_cell(max_angle, flat):
     tri = Triangulation()
     tri.insert_points(_TIE, spatial_sort=False)
-    tri.flip_ties(tri.triangle_ids(), 5.0)      # the good diagonal 1-3, not Delaunay
+    tri.flip_ties(np.arange(len(_TIE)), 5.0)      # the good diagonal 1-3, not Delaunay
     ids = tri.triangle_ids()
     tri.protect(ids)
     tri.reopen(ids, max_angle)

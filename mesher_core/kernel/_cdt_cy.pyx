@@ -1715,33 +1715,40 @@ cdef class Triangulation:
                 self.queue[n + 3] = 3 * t2 + 1
                 n += 4
 
-    def flip_ties(self, triangles, double tie_angle):
-        """Flip the edges of the given triangle slots whose quads are within ``tie_angle``
-        degrees of co-circular (the two angles facing the edge sum to within ``tie_angle`` of
-        180) where that lowers the quad's largest angle, and the edges those flips make;
-        returns the number of flips.
+    def flip_ties(self, vertices, double tie_angle):
+        """Flip the edges of the triangles around the given vertices whose quads are within
+        ``tie_angle`` degrees of co-circular (the two angles facing the edge sum to within
+        ``tie_angle`` of 180) where that lowers the quad's largest angle, and the edges those
+        flips make; returns the number of flips.
 
         Delaunay all but ties there (either diagonal gives nearly the same smallest angle),
-        and any later re-triangulation (a node removed, moved or inserted nearby) may have
-        broken the tie either way. Constrained edges, protected and outside triangles are
-        left alone. Each flip lowers the larger of the quad's largest angles, so the flips
-        end.
+        and any re-triangulation (a node removed, moved or inserted nearby) may have broken
+        the tie either way. Constrained edges, protected and outside triangles are left
+        alone. Each flip lowers the larger of its quad's largest angles, so the flips end.
         """
-        cdef const cnp.int64_t[::1] ids = np.ascontiguousarray(triangles,
+        cdef const cnp.int64_t[::1] ids = np.ascontiguousarray(vertices,
                                                                dtype=np.int64).reshape(-1)
         cdef Py_ssize_t i
-        cdef long long t
-        cdef int k = 0, n, e, tt, j, t2, p, a, b, w, flips = 0, guard = 0
+        cdef long long v
+        cdef int k = 0, n, e, tt, j, t2, p, a, b, w, flips = 0, guard = 0, t0, deg, c
         cdef double tie = tie_angle * M_PI / 180.0
         cdef double before, after, facing
         if not tie > 0.0:
             return 0
-        if self.reserve_int(&self.queue, &self.queue_cap, 3 * <int>ids.shape[0] + 4) != 0:
-            raise MemoryError()
         for i in range(ids.shape[0]):
-            t = ids[i]
-            if 0 <= t < self.nt and not (self.tf[t] & (T_DEAD | T_PROTECTED | T_OUTSIDE)):
-                k = self.queue_edges(k, t)
+            v = ids[i]
+            if not (0 <= v < self.nv) or self.vtri[v] < 0 or self.tf[self.vtri[v]] & T_DEAD:
+                continue
+            deg = self.vertex_degree(<int>v)
+            if self.reserve_int(&self.queue, &self.queue_cap, k + 3 * deg + 4) != 0:
+                raise MemoryError()
+            t0 = self.vtri[v]
+            tt = t0
+            for c in range(deg):
+                if not (self.tf[tt] & (T_PROTECTED | T_OUTSIDE)):
+                    k = self.queue_edges(k, tt)
+                j = 0 if self.tv[3 * tt] == v else (1 if self.tv[3 * tt + 1] == v else 2)
+                tt = self.tn[3 * tt + nxt(j)] // 3
         n = k
         with nogil:
             while n > 0:
