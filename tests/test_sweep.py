@@ -3,8 +3,9 @@
 high-lift and other multi-element sets, channels, blunt bodies, nested islands, swarms of
 bodies), isotropic and with layers at aspect ratios 10 and 1000, each conforming and within an
 angle bound a few degrees above what it measured (isotropic 118.2 at worst since face nodes look
-straight off their faces for the fluid's reach, 132.1 before; layered 131.4; Triangle
-``pq30YY`` reaches 148.5 on the same isotropic set).
+straight off their faces for the fluid's reach, 132.1 before; layered 127.8 since layers end
+gently at split corners and the seam breaks co-circular ties by the largest angle, 131.4
+before; Triangle ``pq30YY`` reaches 148.5 on the same isotropic set).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from bench.quality import Boundary, check_mesh
 
 #: Largest angle allowed anywhere (degrees), isotropic and layered.
 ISOTROPIC_MAX_ANGLE = 122.0
-LAYERED_MAX_ANGLE = 135.0
+LAYERED_MAX_ANGLE = 130.0
 
 _CASES = dict(sweep_cases())
 _RUNS = [(name, "iso") for name in _CASES] + [
