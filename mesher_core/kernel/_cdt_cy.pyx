@@ -593,9 +593,12 @@ cdef class Triangulation:
                         self.xy[2 * c], self.xy[2 * c + 1],
                         self.xy[2 * w], self.xy[2 * w + 1]) <= 0.0
 
-    cdef void legalize(self, int n_edges) noexcept nogil:
-        """Lawson flips from the edge codes in queue[0:n_edges] until all are locally Delaunay."""
+    cdef void legalize(self, int n_edges, double max_angle=4.0) noexcept nogil:
+        """Lawson flips from the edge codes in queue[0:n_edges] until all are locally Delaunay,
+        leaving out a flip that would make a triangle with an angle above ``max_angle``
+        (radians; the default, above pi, leaves out none) where the pair had none as large."""
         cdef int n = n_edges, e, t, i, t2, guard = 0
+        cdef bint limited = max_angle < M_PI
         while n > 0:
             n -= 1
             e = self.queue[n]
@@ -604,6 +607,10 @@ cdef class Triangulation:
             if self.tf[t] & T_DEAD:
                 continue
             if self.locally_delaunay(t, i) or not self.flippable(t, i):
+                continue
+            if limited and _flip_makes_obtuse(self.xy, self.tv[e], self.tv[3 * t + nxt(i)],
+                                              self.tv[3 * t + prv(i)], self.tv[self.tn[e]],
+                                              max_angle):
                 continue
             guard += 1
             if guard > 64 * (self.nt + 16):
@@ -1675,7 +1682,7 @@ cdef class Triangulation:
                                                                dtype=np.int64).reshape(-1)
         cdef Py_ssize_t i
         cdef long long t
-        cdef int k = 0, n, e, tt, j, t2, w, guard = 0
+        cdef int k = 0
         cdef double limit = max_angle * M_PI / 180.0
         if self.reserve_int(&self.queue, &self.queue_cap, 3 * <int>ids.shape[0] + 4) != 0:
             raise MemoryError()
@@ -1684,36 +1691,8 @@ cdef class Triangulation:
             if 0 <= t < self.nt and not (self.tf[t] & T_DEAD):
                 self.tf[t] &= ~T_PROTECTED
                 k = self.queue_edges(k, t)
-        if not limit < M_PI:
-            self.legalize(k)
-            return
-        # legalize() with the angle limit
-        n = k
         with nogil:
-            while n > 0:
-                n -= 1
-                e = self.queue[n]
-                tt = e // 3
-                j = e % 3
-                if self.tf[tt] & T_DEAD:
-                    continue
-                if self.locally_delaunay(tt, j) or not self.flippable(tt, j):
-                    continue
-                w = self.tv[self.tn[e]]
-                if _flip_makes_obtuse(self.xy, self.tv[e], self.tv[3 * tt + nxt(j)],
-                                      self.tv[3 * tt + prv(j)], w, limit):
-                    continue
-                guard += 1
-                if guard > 64 * (self.nt + 16):
-                    break
-                t2 = self.flip(tt, j)
-                if self.reserve_int(&self.queue, &self.queue_cap, n + 4) != 0:
-                    break
-                self.queue[n] = 3 * tt
-                self.queue[n + 1] = 3 * tt + 2
-                self.queue[n + 2] = 3 * t2
-                self.queue[n + 3] = 3 * t2 + 1
-                n += 4
+            self.legalize(k, limit)
 
     def flip_ties(self, vertices, double tie_angle):
         """Flip the edges of the triangles around the given vertices whose quads are within
