@@ -78,11 +78,12 @@ def _mesh_command(args: argparse.Namespace) -> int:
     finally:
         warnings.showwarning = shown
     bar.close()
+    report = mc.quality(mesh, geometry.tolerance) if args.report else None
     if geometry.layers is not None and "layer" in mesh.cell_data:
-        _say_bare_walls(args.geometry, mesh)
+        # the report has the coverage already: measured once
+        _say_bare_walls(args.geometry, report["layers"]["coverage"] if report else None, mesh)
     mc.write_mesh(mesh, args.output, fmt)
-    if args.report:
-        report = mc.quality(mesh, geometry.tolerance)
+    if report is not None:
         with open(args.report, "w", encoding="utf-8") as handle:
             json.dump(report, handle, indent=1)
     if args.preview:
@@ -92,14 +93,16 @@ def _mesh_command(args: argparse.Namespace) -> int:
     return 0
 
 
-def _say_bare_walls(source: str, mesh) -> None:
+def _say_bare_walls(source: str, coverage, mesh) -> None:
     """One line per wall or wake curve that the layers mostly missed: its faces are finer than
     the first cell height (the longest wall face over the maximum aspect ratio), so the rows
     stopped at once; the user asked for a layered mesh and should not get an isotropic one
-    without being told."""
+    without being told. ``coverage`` is the report's ``layers.coverage``, or None to measure
+    it here."""
     from ._quality import curves_with_sparse_layers, layer_coverage
 
-    coverage = layer_coverage(mesh)
+    if coverage is None:
+        coverage = layer_coverage(mesh)
     for name in curves_with_sparse_layers(coverage, including_bare=True):
         cover = coverage[name]
         print(f"frod: {source}: note: layers cover {cover['faces_with_layer']} of "
