@@ -97,6 +97,7 @@ cdef class Triangulation:
                                 double max_length) noexcept nogil
     cdef int flip(self, int t, int i) noexcept nogil
     cdef bint flippable(self, int t, int i) noexcept nogil
+    cdef int flip_and_queue(self, int t, int i, int n) noexcept nogil
     cdef void legalize(self, int n_edges, double max_angle=*) noexcept nogil
     cdef int insert_segment(self, int a, int b, int cid) noexcept nogil
     cdef int remove_vertex(self, int v) noexcept nogil

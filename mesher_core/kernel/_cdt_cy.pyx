@@ -593,11 +593,23 @@ cdef class Triangulation:
                         self.xy[2 * c], self.xy[2 * c + 1],
                         self.xy[2 * w], self.xy[2 * w + 1]) <= 0.0
 
+    cdef int flip_and_queue(self, int t, int i, int n) noexcept nogil:
+        """Flip edge i of t and push the four outer edges of its quad onto queue[n:n + 4];
+        the new queue length, or -1 when the queue cannot grow (the flip is made)."""
+        cdef int t2 = self.flip(t, i)
+        if self.reserve_int(&self.queue, &self.queue_cap, n + 4) != 0:
+            return -1
+        self.queue[n] = 3 * t
+        self.queue[n + 1] = 3 * t + 2
+        self.queue[n + 2] = 3 * t2
+        self.queue[n + 3] = 3 * t2 + 1
+        return n + 4
+
     cdef void legalize(self, int n_edges, double max_angle=4.0) noexcept nogil:
         """Lawson flips from the edge codes in queue[0:n_edges] until all are locally Delaunay,
         leaving out a flip that would make a triangle with an angle above ``max_angle``
         (radians; the default, above pi, leaves out none) where the pair had none as large."""
-        cdef int n = n_edges, e, t, i, t2, guard = 0
+        cdef int n = n_edges, e, t, i, guard = 0
         cdef bint limited = max_angle < M_PI
         while n > 0:
             n -= 1
@@ -615,15 +627,9 @@ cdef class Triangulation:
             guard += 1
             if guard > 64 * (self.nt + 16):
                 return
-            t2 = self.flip(t, i)
-            if self.reserve_int(&self.queue, &self.queue_cap, n + 4) != 0:
+            n = self.flip_and_queue(t, i, n)
+            if n < 0:
                 return
-            # the four outer edges of the quad
-            self.queue[n] = 3 * t
-            self.queue[n + 1] = 3 * t + 2
-            self.queue[n + 2] = 3 * t2
-            self.queue[n + 3] = 3 * t2 + 1
-            n += 4
 
     cdef int insert_segment(self, int a, int b, int cid) noexcept nogil:
         cdef int e, t0, t, k, c, d, n, y, guard, n_cross = 0, n_new, head, j, tt, i
@@ -1755,15 +1761,10 @@ cdef class Triangulation:
                 guard += 1
                 if guard > 64 * (self.nt + 16):
                     break
-                t2 = self.flip(tt, j)
+                n = self.flip_and_queue(tt, j, n)
                 flips += 1
-                if self.reserve_int(&self.queue, &self.queue_cap, n + 4) != 0:
+                if n < 0:
                     break
-                self.queue[n] = 3 * tt
-                self.queue[n + 1] = 3 * tt + 2
-                self.queue[n + 2] = 3 * t2
-                self.queue[n + 3] = 3 * t2 + 1
-                n += 4
         return flips
 
     def _set_protected(self, triangles, bint on):
