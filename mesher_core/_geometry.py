@@ -57,6 +57,13 @@ COORDINATE_LIMIT = 1e100
 COORDINATE_FLOOR = 1e-40
 FLUSH_EXTENT = 1e-20
 
+#: Two distinct boundary nodes closer than this share of the longest boundary face at either
+#: are refused as one point written twice (see ``_check_near_points``). Rounding noise is
+#: 1e-16..1e-10 of that; the thinnest real trailing edges and gaps are above 1e-4 of it.
+NEAR_POINT_SHARE = 1e-6
+#: How many places apart, in a grid cell's y order, a near pair is looked for.
+NEAR_POINT_NEIGHBOURS = 3
+
 _NAME_PATTERN = re.compile(r"[A-Za-z_][A-Za-z0-9_.-]*")
 _TOP_FIELDS = ("format", "curves", "layers", "disconnect", "tolerance")
 _CURVE_FIELDS = ("name", "kind", "closed", "points")
@@ -862,6 +869,7 @@ def _check_topology(geometry: Geometry) -> None:
     """Enforce the rules that involve several segments: sharing, crossings, loops, nesting."""
     curves = geometry.curves
     graph = geometry.boundary_graph()
+    _check_near_points(curves, graph)
     _check_shared_nodes(curves, graph)
     _check_crossings(curves, graph)
     loops = geometry.loops()
@@ -871,6 +879,73 @@ def _check_topology(geometry: Geometry) -> None:
 
 def _point_pointer(curve_index: int, point: int) -> str:
     return _pointer("curves", curve_index, "points", point)
+
+
+def _check_near_points(curves: Sequence[Curve], graph: BoundaryGraph) -> None:
+    """Distinct nodes closer than :data:`NEAR_POINT_SHARE` of the longest face at either.
+
+    Such a pair is almost always one point written twice with rounding in between: a wake
+    whose start was computed apart from its trailing edge (1e-17 off it), chained ends or a
+    closing point that differ in the last bit. Compared exactly, they pass as distinct, and
+    the mesh gets two nodes where one was meant, with cells of no area between them; no
+    spacing the mesher could honour is that fine.
+    """
+    points, segments = graph.points, graph.segments
+    if len(points) < 2 or len(segments) == 0:
+        return
+    face = np.hypot(*(points[segments[:, 1]] - points[segments[:, 0]]).T)
+    longest = np.zeros(len(points))
+    np.maximum.at(longest, segments[:, 0], face)
+    np.maximum.at(longest, segments[:, 1], face)
+    reach = NEAR_POINT_SHARE * float(longest.max())
+    # Any pair within `reach` shares an x-cell of width 2 reach in one of two staggered grids;
+    # within a cell, sorted by y, the pair is at most a few places apart. Both grids are
+    # sorted as one array (grid, cell, y): a node's entry in grid g is node + g n.
+    n = len(points)
+    cell = np.floor(np.concatenate((points[:, 0], points[:, 0] + reach)) / (2.0 * reach))
+    grid = np.repeat((0, 1), n)
+    y = np.concatenate((points[:, 1], points[:, 1]))
+    order = np.lexsort((y, cell, grid))
+    pairs = []
+    for step in range(1, NEAR_POINT_NEIGHBOURS + 1):
+        a, b = order[:-step], order[step:]
+        close = (grid[a] == grid[b]) & (cell[a] == cell[b]) & (np.abs(y[b] - y[a]) <= reach)
+        pairs.append(np.column_stack((a[close] % n, b[close] % n)))
+    pairs = np.concatenate(pairs)
+    if not len(pairs):
+        return
+    gap = np.hypot(*(points[pairs[:, 1]] - points[pairs[:, 0]]).T)
+    near = gap < NEAR_POINT_SHARE * np.minimum(longest[pairs[:, 0]], longest[pairs[:, 1]])
+    if not near.any():
+        return
+    pairs, gap = np.sort(pairs[near], axis=1), gap[near]
+    # Nodes are numbered by their first point in document order: report the pair whose later
+    # node comes first, at that node's first point.
+    k = int(np.lexsort((pairs[:, 0], pairs[:, 1]))[0])
+    earlier, later = (_first_point_of_node(curves, graph, int(v)) for v in pairs[k])
+    a, b = curves[earlier[0]].name, curves[later[0]].name
+    u, v = pairs[k]
+    if np.any(np.all(segments == (u, v), axis=1) | np.all(segments == (v, u), axis=1)):
+        beside = min(longest[u], longest[v])
+        detail = (f"curve {b!r} has a face {gap[k]:.2g} long (points {earlier[1]} to "
+                  f"{later[1]}) beside faces of {beside:.2g}: one point written twice? Give "
+                  f"both the same coordinates or leave one out")
+    else:
+        whom = "itself" if earlier[0] == later[0] else f"curve {a!r}"
+        detail = (f"curve {b!r} nearly touches {whom}: point {later[1]} is {gap[k]:.2g} from "
+                  f"point {earlier[1]}{'' if earlier[0] == later[0] else f' of {a!r}'}; a shared "
+                  f"point needs the same coordinates")
+    raise GeometryError(detail, pointer=_point_pointer(*later), curve=b, point=later[1])
+
+
+def _first_point_of_node(curves: Sequence[Curve], graph: BoundaryGraph,
+                         node: int) -> tuple[int, int]:
+    """(curve index, point index) of the first point in document order that is ``node``."""
+    for index, nodes in enumerate(graph.curve_nodes):
+        hits = np.flatnonzero(nodes == node)
+        if hits.size:
+            return index, int(hits[0])
+    raise ValueError(f"node {node} is on no curve")
 
 
 def _check_shared_nodes(curves: Sequence[Curve], graph: BoundaryGraph) -> None:

@@ -761,7 +761,12 @@ def test_kept_fuzz_inputs(path: Path) -> None:
 
 def test_fluid_area_of_a_loop_with_a_far_vertex() -> None:
     """Found by the atheris loader target: the shoelace products rounded the area of this
-    triangle to 0.0; the area is now exact, then rounded once."""
-    geometry = mc.load_geometry({"format": "frod.geometry/1", "curves": [
-        {"name": "c", "kind": "farfield", "points": [[0.0, 1e17], [-8.0, 4.0], [-8.0, -8.0]]}]})
+    triangle to 0.0; the area is now exact, then rounded once. The document itself is
+    refused: its face of 12 between faces of 1e17 is rounding-size for that extent."""
+    points = [[0.0, 1e17], [-8.0, 4.0], [-8.0, -8.0]]
+    geometry = mc.Geometry(curves=(mc.Curve(name="c", kind="farfield", closed=True,
+                                            points=np.array(points)),))
     assert geometry.fluid_area() == 48.0
+    with pytest.raises(mc.GeometryError, match="has a face 12 long .points 1 to 2. beside"):
+        mc.load_geometry({"format": "frod.geometry/1", "curves": [
+            {"name": "c", "kind": "farfield", "points": points}]})

@@ -606,6 +606,16 @@ CASES: dict[str, Case] = {
                                   "/curves/2/points/3", "wake", 3,
                                   "curve 'wake' touches curve 'body' (point 3 of 'wake' is "
                                   "point 4 of 'body')"),
+    # one point written twice with rounding in between (exact comparison sees two points)
+    "wake start rounded off its wall node": Case(
+        _replace_points("wake", [[math.nextafter(1.0, 2.0), 0.5], [2, 0.5], [3, 0.5]]),
+        "/curves/2/points/0", "wake", 0,
+        "curve 'wake' nearly touches curve 'body': point 0 is 2.2e-16 from point 2 of 'body'"),
+    "closing point rounded": Case(_replace_points("body", [[0, 0], [1, 0], [1, 0.5], [1, 1],
+                                                           [0, 1], [1e-17, 0]]),
+                                  "/curves/1/points/5", "body", 5,
+                                  "curve 'body' has a face 1e-17 long (points 0 to 5) beside "
+                                  "faces of 1: one point written twice?"),
     "wake starts on the farfield": Case(_replace_points("wake", [[10, 10], [5, 5]]),
                                         "/curves/2/points/0", "wake", 0,
                                         "a wake may start only on a wall node"),
@@ -674,6 +684,38 @@ def test_error_message_is_one_line_naming_both_segments() -> None:
     k = caught.value.point
     assert str(caught.value) == (f"curve 'flap', point {k}: curve 'flap' crosses curve 'body' "
                                  f"(segment {k} of 'flap', segment 1 of 'body')")
+
+
+def test_chain_ends_that_differ_by_rounding_are_named_as_near_points() -> None:
+    """Not "does not chain": the message says which two ends were meant to be one."""
+    document = channel_document()
+    document["curves"][2]["points"][0] = [1.0, math.nextafter(1.0, 2.0)]
+    with pytest.raises(GeometryError) as caught:
+        load_geometry(document)
+    assert caught.value.curve == "top" and caught.value.point == 0
+    assert "nearly touches curve 'outlet': point 0 is 2.2e-16 from point 1 of 'outlet'" in (
+        caught.value.detail)
+
+
+@pytest.mark.parametrize("gap", [1e-4, 1e-2])
+def test_a_thin_gap_between_points_is_not_a_near_point(gap: float) -> None:
+    """A wake starting just off its trailing edge, 1e-4 of the faces there, is the user's
+    geometry (thin gaps and cusps exist): only rounding-size gaps are refused."""
+    document = base_document()
+    curve_named(document, "wake")["points"] = [[1 + gap * 0.5, 0.5], [2, 0.5], [3, 0.5]]
+    assert len(load_geometry(document).curves) == 3
+
+
+def test_near_points_are_found_in_a_column_of_equal_x() -> None:
+    """A vertical inlet of many points: the near pair sits among points of the same x."""
+    document = channel_document()
+    column = [[0.0, 1.0 - k / 400] for k in range(401)]
+    column[200] = [0.0, column[199][1] - 1e-12 * (1 / 400)]
+    document["curves"][3]["points"] = column
+    with pytest.raises(GeometryError) as caught:
+        load_geometry(document)
+    assert caught.value.curve == "inlet" and caught.value.point == 200
+    assert "long (points 199 to 200) beside faces of 0.0025" in caught.value.detail
 
 
 def test_chain_junction_of_three_curves_is_rejected() -> None:
