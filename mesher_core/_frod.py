@@ -211,6 +211,14 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
     tie_flips = 0
     if wedges is not None:
         tie_flips = tri.flip_ties(obtuse_corners, SEAM_TIE_ANGLE)
+        # Then, around the cells still above the closing angle, any flip that lowers the
+        # larger of its two cells' largest angles (a tie band of 180 degrees takes every
+        # convex quad): what is left there is neither Delaunay-refinable (the circumcentre
+        # lies in a layer or across a wall) nor movable (wedge corners), and a flip is the
+        # one repair that can only lower the mesh's largest angle. Protected wedges,
+        # constraints and boundary nodes stay as they are.
+        tie_flips += tri.flip_ties(np.unique(tri.slot_vertices(rows.obtuse_triangles())),
+                                   180.0)
     if smoothing_sweeps:
         lap("smoothing")
     # Read again even when nothing was removed: a refused removal put its node back into

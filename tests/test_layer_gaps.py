@@ -1,0 +1,55 @@
+"""Layered meshes in narrow gaps between bodies, where the layers of two bodies thin and step
+down a row beside each other and the isotropic cells between them are squeezed.
+
+What is left above the closing angle there after closing rows, relief and smoothing is flipped
+(any flip that lowers the larger of its two cells' largest angles), which only ever lowers the
+mesh's largest angle.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mesher_core.kernel._cdt_cy import Triangulation
+
+
+def _largest_angles(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    p = points[triangles]
+    out = np.empty(triangles.shape)
+    for k in range(3):
+        u = p[:, (k + 1) % 3] - p[:, k]
+        w = p[:, (k + 2) % 3] - p[:, k]
+        out[:, k] = np.degrees(np.arctan2(np.abs(u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]),
+                                          (u * w).sum(axis=1)))
+    return out.max(axis=1)
+
+
+# A Delaunay quad far from co-circular whose diagonal still leaves a 149-degree cell: the
+# angles facing the edge 0-1 are 149 (at node 2) and 20 degrees (at node 3), 169 in all, so
+# Delaunay keeps it; the other diagonal halves the 149-degree corner (95 degrees at most).
+# The frame's corners keep the four inside the hull.
+_FLAT = np.array([[-1.0, 0.0], [1.0, 0.0], [0.0, 0.27], [0.0, -1.0 / np.tan(np.radians(10.0))],
+                  [-20.0, -20.0], [20.0, -20.0], [20.0, 20.0], [-20.0, 20.0]])
+
+
+def _quad(triangles: np.ndarray) -> np.ndarray:
+    return triangles[np.isin(triangles, [0, 1, 2, 3]).all(axis=1)]
+
+
+def test_a_flip_band_of_180_degrees_lowers_a_flat_delaunay_quad():
+    tri = Triangulation()
+    tri.insert_points(_FLAT, spatial_sort=False)
+    assert _largest_angles(_FLAT, _quad(tri.triangles())).max() > 145.0
+    # 11 degrees off co-circular: outside the seam's tie band
+    assert tri.flip_ties(np.arange(4), 5.0) == 0
+    assert tri.flip_ties(np.arange(4), 180.0) == 1
+    assert _largest_angles(_FLAT, _quad(tri.triangles())).max() < 100.0
+    assert tri.check()
+
+
+def test_a_wide_flip_band_leaves_protected_cells_alone():
+    tri = Triangulation()
+    tri.insert_points(_FLAT, spatial_sort=False)
+    tri.protect(tri.triangle_ids())
+    assert tri.flip_ties(np.arange(4), 180.0) == 0
+    assert _largest_angles(_FLAT, _quad(tri.triangles())).max() > 145.0
