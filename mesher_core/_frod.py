@@ -179,6 +179,9 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
         # rows (the circumcentre lies flat against the layer's face) nor relief (its corners
         # are wedge nodes) could take it back.
         tri.reopen(wedges.outermost, CLOSE_ANGLE)
+        # From now on the wedge faces towards the isotropic mesh are final: a closing node
+        # that would see one under more than the closing angle makes a cell nothing refines.
+        rows.layers_sealed()
         lap("seam reopened")
         # Cells squeezed against a layer's edge (layers of close bodies, steps where a layer
         # thins) have their circumcentre inside the layer: now it may take a closing node,

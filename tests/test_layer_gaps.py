@@ -1,16 +1,40 @@
 """Layered meshes in narrow gaps between bodies, where the layers of two bodies thin and step
 down a row beside each other and the isotropic cells between them are squeezed.
 
-What is left above the closing angle there after closing rows, relief and smoothing is flipped
-(any flip that lowers the larger of its two cells' largest angles), which only ever lowers the
-mesh's largest angle.
+- Once the outermost wedges are reopened, a closing node may no longer see a wedge face under
+  more than the closing angle (``FrontalRows.layers_sealed``): at a step in the vane/flap gap
+  of four-element-a6 such a node took the reopened wedge under it and left 127.8 degrees on
+  the protected row below.
+- What is left above the closing angle after closing rows, relief and smoothing is flipped
+  (any flip that lowers the larger of its two cells' largest angles), which only ever lowers
+  the mesh's largest angle.
 """
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
+import mesher_core as mc
+from bench._sweep_geometries import sweep_cases, with_layers
 from mesher_core.kernel._cdt_cy import Triangulation
+
+from test_frod import assert_conforming
+
+_CASES = dict(sweep_cases())
+
+
+@pytest.mark.parametrize("case, aspect, bound", [
+    # 127.84 before, in the vane/flap gap at the vane's trailing edge
+    ("four-element-a6", 1000.0, 120.0),
+    # 121.59 before, in the slat/main gap
+    ("highlift-gap0.01-flap30-a8", 10.0, 118.0),
+])
+def test_layers_in_narrow_gaps_leave_no_cell_above_the_bound(case, aspect, bound):
+    geometry = mc.load_geometry(with_layers(_CASES[case], max_aspect_ratio=aspect))
+    mesh = mc.generate(geometry)
+    assert_conforming(mesh, geometry)
+    assert mc.cell_quality(mesh)["max_angle"].max() <= bound
 
 
 def _largest_angles(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:

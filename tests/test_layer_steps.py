@@ -41,8 +41,8 @@ def test_layer_stepping_down_in_a_gap_leaves_no_obtuse_cell_at_ar10():
 
 
 def test_layer_stepping_down_in_a_gap_leaves_no_obtuse_cell_at_ar1000():
-    # 130.0 degrees before, at the step; the mesh's worst cell is elsewhere (127.8, in the
-    # vane/flap gap at the vane's 6-degree corner, unchanged)
+    # 130.0 degrees before, at the step (the mesh's worst cell, in the vane/flap gap, is
+    # test_layer_gaps.py's)
     mesh, largest = _mesh(1000.0)
     centres = np.asarray(mesh.points)[np.asarray(mesh.triangles)].mean(axis=1)
     (x0, x1), (y0, y1) = GAP_BOX

@@ -49,6 +49,7 @@ BOUNDARY_FLAT_ANGLE = 120.0
 #: ... and the same for the face of a protected wedge towards the isotropic mesh: looser, as the
 #: outermost wedge rows are reopened before the last closing rows, which can then refine
 #: the cell (120 here made a cell between the flap's and the main element's layers 141 degrees).
+#: Once they are reopened (``FrontalRows.layers_sealed``), the closing angle applies instead.
 LAYER_FLAT_ANGLE = 150.0
 
 #: Closing rows put a node at the circumcentre of a cell above the closing angle only when
@@ -192,6 +193,7 @@ cdef class FrontalRows:
     cdef bint closing
     cdef bint restarting        # the next row is a restart row (prepare_restart)
     cdef double cos_gamma
+    cdef double cos_layer_flat  # flat_cos of a wedge face (see ``layers_sealed``)
 
     def __cinit__(self, Triangulation tri, SpacingField spacing, double tolerance, frontal_curves):
         cdef Py_ssize_t i
@@ -231,6 +233,7 @@ cdef class FrontalRows:
         s_ = 1.0 + sqrt(1.0 / (tolerance * tolerance) - 0.25)
         self.cos_gamma = np.cos(min(2.0 * np.arctan(s_ - 1.0 / (4.0 * s_)),
                                     np.radians(CLOSE_ANGLE)))
+        self.cos_layer_flat = C_COS_LAYER_FLAT
         if self.frontal_curve == NULL:
             raise MemoryError()
         self.frontal_curve[0] = 0
@@ -488,7 +491,7 @@ cdef class FrontalRows:
 
     cdef inline double flat_cos(self, int t, int k) noexcept nogil:
         """Cosine of the flattest angle a new node may see the hard edge k of t under."""
-        return C_COS_FLAT if self.tri.tc[3 * t + k] != 0 else C_COS_LAYER_FLAT
+        return C_COS_FLAT if self.tri.tc[3 * t + k] != 0 else self.cos_layer_flat
 
     cdef bint near_boundary_face(self, double px, double py, double r, int t) noexcept nogil:
         cdef int k, a, b
@@ -875,6 +878,21 @@ cdef class FrontalRows:
             raise MemoryError("frontal rows ran out of memory")
         self.restarting = found > 0
         return found
+
+    def layers_sealed(self):
+        """Tell the rows that the outermost wedges have been reopened: the wedge faces now
+        towards the isotropic mesh are final, and a new node may see one under the closing
+        angle at most (as a boundary face under ``BOUNDARY_FLAT_ANGLE``), no longer under
+        ``LAYER_FLAT_ANGLE``: no later reopening could refine the cell it would make there.
+
+        Where a layer thinned between close bodies steps down a row, a closing node at the
+        circumcentre of the cell at the step's corner landed on the reopened wedge of the
+        lower column, took it, and stood one thin row above the protected row below (127.8
+        degrees in a vane/flap gap at aspect ratio 1000), a cell no later pass could mend.
+        Refused, it leaves the step's cell (133) to those passes: relief and corner removal
+        took it to 110 there.
+        """
+        self.cos_layer_flat = self.cos_gamma
 
     def obtuse_triangles(self):
         """Slots of the fluid, unprotected triangles whose largest angle exceeds the closing
