@@ -19,7 +19,8 @@ from .frontal import (CLOSE_ANGLE, FLAT_CORNER_CLEANUP_ANGLE, MAX_CLOSING_ROWS, 
                       relieve_obtuse_cells, remove_flat_corners, remove_spikes)
 from .wedges import build_wedges
 
-__all__ = ["frod_mesh", "MAX_ROWS", "MAX_RESTARTS", "SEAM_TIE_ANGLE", "SMOOTHING_SWEEPS"]
+__all__ = ["frod_mesh", "FLIP_ANGLE", "MAX_ROWS", "MAX_RESTARTS", "SEAM_TIE_ANGLE",
+           "SMOOTHING_SWEEPS"]
 
 #: A guard, never reached on sane input: fronts advance one spacing per row.
 MAX_ROWS = 100_000
@@ -39,6 +40,13 @@ MAX_RESTARTS = 8
 #: wedge's width); a closing node put in and taken out again (flat on the wedge's face)
 #: re-triangulated it to the diagonal that left 130 degrees at the step's corner.
 SEAM_TIE_ANGLE = 5.0
+#: Degrees: last of all, in a layered mesh, the edges around every cell above this angle are
+#: flipped wherever that lowers the larger of the two cells' largest angles. Around the cells
+#: above the closing angle only (120), this lowered 1 of the sweep's 132 layered runs; from
+#: 110, 13; from 105, 16 (the worst cells of tight gaps and of cusped or clustered trailing
+#: edges, by 1-21 degrees); from 90, 18, but visiting 3-5 times the corners (10-20 ms more
+#: on 40,000 cells; from 105 the pass stays within the timing noise, a few milliseconds).
+FLIP_ANGLE = 105.0
 
 
 def smooth_isotropic_nodes(tri, first_free: int, sweeps: int) -> int:
@@ -214,14 +222,14 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
     tie_flips = 0
     if wedges is not None:
         tie_flips = tri.flip_ties(obtuse_corners, SEAM_TIE_ANGLE)
-        # Then, around the cells still above the closing angle, any flip that lowers the
-        # larger of its two cells' largest angles (a tie band of 180 degrees takes every
-        # convex quad): what is left there is neither Delaunay-refinable (the circumcentre
-        # lies in a layer or across a wall) nor movable (wedge corners), and a flip is the
-        # one repair that can only lower the mesh's largest angle. Protected wedges,
-        # constraints and boundary nodes stay as they are.
-        tie_flips += tri.flip_ties(np.unique(tri.slot_vertices(rows.obtuse_triangles())),
-                                   180.0)
+        # Then, around the cells still above FLIP_ANGLE, any flip that lowers the larger of
+        # its two cells' largest angles (a tie band of 180 degrees takes every convex quad):
+        # the closing rows leave cells below the closing angle alone, and what they left
+        # above it is neither Delaunay-refinable (the circumcentre lies in a layer or across
+        # a wall) nor movable (wedge corners); a flip is the one repair that can only lower
+        # the mesh's largest angle. Protected wedges, constraints and boundary nodes stay.
+        tie_flips += tri.flip_ties(
+            np.unique(tri.slot_vertices(rows.obtuse_triangles(FLIP_ANGLE))), 180.0)
     if smoothing_sweeps:
         lap("smoothing")
     # Read again even when nothing was removed: a refused removal put its node back into

@@ -389,12 +389,16 @@ cdef class FrontalRows:
 
     cdef int obtuse_corner(self, int t) noexcept nogil:
         """The corner (0..2) of t whose angle exceeds the closing angle, or -1."""
+        return self.corner_wider_than(t, self.cos_gamma)
+
+    cdef int corner_wider_than(self, int t, double cos_limit) noexcept nogil:
+        """The first corner (0..2) of t whose angle's cosine is below ``cos_limit``, or -1."""
         cdef int k, a
         for k in range(3):
             a = self.tri.tv[3 * t + k]
             if wider_than(self.tri.xy, self.tri.xy[2 * a], self.tri.xy[2 * a + 1],
                           self.tri.tv[3 * t + nxt(k)], self.tri.tv[3 * t + prv(k)],
-                          self.cos_gamma):
+                          cos_limit):
                 return k
         return -1
 
@@ -894,13 +898,16 @@ cdef class FrontalRows:
         """
         self.cos_layer_flat = self.cos_gamma
 
-    def obtuse_triangles(self):
-        """Slots of the fluid, unprotected triangles whose largest angle exceeds the closing
-        angle: what the closing rows could not refine."""
+    def obtuse_triangles(self, double angle=0.0):
+        """Slots of the fluid, unprotected triangles whose largest angle exceeds ``angle``
+        degrees (0, the default: the closing angle, so what the closing rows could not
+        refine)."""
         cdef int t
+        cdef double cos_limit = self.cos_gamma if angle <= 0.0 else cos(angle * M_PI / 180.0)
         found = []
         for t in range(self.tri.nt):
-            if self.fluid(t) and not (self.tri.tf[t] & T_PROTECTED) and self.obtuse_corner(t) >= 0:
+            if (self.fluid(t) and not (self.tri.tf[t] & T_PROTECTED)
+                    and self.corner_wider_than(t, cos_limit) >= 0):
                 found.append(t)
         return np.array(found, dtype=np.int64)
 
