@@ -1,10 +1,16 @@
-"""Stretched layers that end at convex corners, where their string splits (turn > 60 degrees).
+"""Stretched layers that end at convex corners, where their string splits (turn > 60 degrees),
+and at sharp concave ones (turn 53-80 degrees).
 
 The column beside such a corner stood at the layer's full height: its side, a ladder of nodes
 as finely spaced as the first cells, faced the corner node and the isotropic nodes near its
 top, and where one's fan of cells handed over to the other's a cell reached 126-131 degrees
 (the quality sweep's worst layered runs: sharp trailing edges of 11-12 degrees, square
 corners). The layer now thins towards the corner and the corner's fan to the column is held.
+
+At a concave corner the column grown along the bisector leaned by half the turn from both
+faces' normals, and its first cells, as thin as the wall's, kept a corner of 90 + turn / 2
+degrees (a blunt base with its wake, a star's notches: 124.8-125.7). Those strings now split
+there too, with the same cap and fans.
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ from bench._sweep_geometries import sweep_cases, with_layers
 from mesher_core._geometry import load_geometry
 from mesher_core._initial import initial_triangulation
 from mesher_core.wedges import build_strings
+from mesher_core.wedges._strings import CONCAVE_CORNER_TURNS
 
 from test_frod import assert_conforming
 
@@ -63,3 +70,55 @@ def test_strings_split_at_corners_know_their_corner_ends():
         # the square's pieces run corner to corner; the disc's string has no end
         assert s.corner_ends == ((True, True) if name == "square" else (False, False))
         assert s.closed == (name == "disc")
+
+
+#: (sweep case, aspect ratio): concave corners of 108-110 degrees, where the largest angles
+#: were 125.7, 119.9 and 124.8 degrees.
+CONCAVE_RUNS = [("cst-thin4-tecos-blunt1-wake-a18", 1000.0), ("star5", 10.0),
+                ("star5", 1000.0)]
+
+
+@pytest.mark.parametrize("name, aspect", CONCAVE_RUNS,
+                         ids=[f"{n}-ar{a:g}" for n, a in CONCAVE_RUNS])
+def test_layers_split_at_sharp_concave_corners_leave_no_obtuse_cell(name, aspect):
+    geometry = mc.load_geometry(with_layers(_CASES[name], max_aspect_ratio=aspect))
+    mesh = mc.generate(geometry)
+    assert_conforming(mesh, geometry)
+    cells = mc.cell_quality(mesh)
+    assert cells["max_angle"].max() <= 115.0
+    first = mesh.cell_data["layer"] == 0
+    assert cells["aspect_ratio"][first].max() >= 0.9 * aspect
+
+
+def _star_strings(inner_radius: float):
+    """The strings of a five-pointed star (clockwise, five nodes a side) with layers, and the
+    turn at its notches (degrees)."""
+    angles = np.pi / 2 - np.arange(10) * np.pi / 5            # clockwise
+    radii = np.where(np.arange(10) % 2 == 0, 1.0, inner_radius)
+    tips = np.column_stack([radii * np.cos(angles), radii * np.sin(angles)])
+    arriving, leaving = tips[1] - tips[0], tips[2] - tips[1]
+    cross = arriving[0] * leaving[1] - arriving[1] * leaving[0]
+    notch_turn = np.degrees(np.arctan2(cross, arriving @ leaving))
+    sides = [np.linspace(a, b, 5, endpoint=False) for a, b in zip(tips, np.roll(tips, -1, 0))]
+    geometry = load_geometry({
+        "format": "frod.geometry/1",
+        "curves": [{"name": "far", "kind": "farfield",
+                    "points": [[-9, -9], [9, -9], [9, 9], [-9, 9]]},
+                   {"name": "star", "kind": "wall", "points": np.concatenate(sides).tolist()}],
+        "layers": {"thickness": 0.02, "max_aspect_ratio": 10}})
+    tri, graph = initial_triangulation(geometry)
+    return build_strings(geometry, graph, tri.triangles()), notch_turn
+
+
+@pytest.mark.parametrize("inner_radius, notch_turn, pieces",
+                         [(0.55, 47.6, 5), (0.45, 62.8, 10), (0.35, 76.0, 10),
+                          (0.25, 87.1, 5)])
+def test_strings_split_at_concave_corners_within_the_turns(inner_radius, notch_turn, pieces):
+    # every tip turns convexly by over 60 degrees: the notches split only within the turns
+    strings, turn = _star_strings(inner_radius)
+    assert turn == pytest.approx(notch_turn, abs=0.1)
+    least, most = CONCAVE_CORNER_TURNS
+    assert (least < turn <= most) == (pieces == 10)
+    assert len(strings) == pieces
+    assert all(s.corner_ends == (True, True) and not s.closed for s in strings)
+    assert sum(len(s.nodes) - 1 for s in strings) == 50      # every face in one string

@@ -22,7 +22,7 @@ from ..kernel._cdt_cy import Triangulation
 from ..background._spacing_cy import GRADIENT_LIMIT
 from ._law import LayerLaw, longest_wall_face
 from ._quads_cy import face_widths, first_faces_hit, well_shaped_pairs
-from ._strings import String, build_strings
+from ._strings import CORNER_SLOPE, WEDGE_MAX_ANGLE, String, build_strings
 
 __all__ = ["WedgeLayers", "build_wedges", "RAY_SHARE_STRETCHED", "RAY_SHARE_OTHER"]
 
@@ -47,23 +47,6 @@ RAY_CHUNK = 64
 #: Where a layer thins between close bodies, its thickness changes by at most this much per
 #: unit length along the wall: an abrupt step would leave slivers at the step's corner.
 THICKNESS_SLOPE = 0.5
-#: Beside a convex corner where its string was split, a column is at most this many times
-#: its distance to the corner tall. It otherwise stood at the layer's full height (the
-#: corner node never grows, and a string's ends count as growing for the rule that steps a
-#: layer down one row per column): its side, a ladder of nodes as finely spaced as the first
-#: cells, faced the corner node and one or two isotropic nodes, which fanned out to it, and
-#: where one fan handed over to the next a cell reached 126-131 degrees (sharp trailing
-#: edges, square corners, at aspect ratios 10 and 1000). A node on that side at height y,
-#: seen from the corner at distance x along the wall, makes a cell of about
-#: 90 + atan(y / x) degrees: 0.5 keeps it near 117. The rows the cap takes off are the
-#: outermost, nearly isotropic ones (heights grow geometrically), so the first cells stay,
-#: and the columns beyond step up one row each.
-CORNER_SLOPE = 0.5
-#: A quad of wedges is built only while it is convex with no corner above this (degrees):
-#: where rows from two faces of a concave corner (a blunt base and the wake leaving it)
-#: converge, the next quad folds flat, and protecting it would keep a 178-degree cell. (The
-#: shared geometries' layers have no quad corner above it.)
-WEDGE_MAX_ANGLE = 130.0
 
 
 @dataclass
@@ -140,8 +123,9 @@ def _limit_slope(thickness: np.ndarray, points: np.ndarray, closed: bool) -> np.
 
 def _corner_cap(points: np.ndarray, corner_ends: tuple[bool, bool]) -> np.ndarray:
     """The largest layer thickness at each node of a string: CORNER_SLOPE times its distance
-    to the corner for the node beside an end that is a convex corner, infinite elsewhere
-    (the columns beyond step down to it one row each, as wherever a layer stops)."""
+    to the corner for the node beside an end that is a corner (``String.corner_ends``),
+    infinite elsewhere (the columns beyond step down to it one row each, as wherever a layer
+    stops)."""
     cap = np.full(len(points), np.inf)
     if len(points) < 3:
         return cap
@@ -153,8 +137,8 @@ def _corner_cap(points: np.ndarray, corner_ends: tuple[bool, bool]) -> np.ndarra
 
 
 def _corner_fan(tri: Triangulation, corner: int, ladder: list[int]):
-    """Protect the triangles joining a convex corner node to consecutive nodes of the column
-    beside it; returns their slots and layer indices.
+    """Protect the triangles joining a corner node where a string split to consecutive nodes
+    of the column beside it; returns their slots and layer indices.
 
     Left open, the column's side was shared out between the corner and the isotropic nodes
     the rows later put near its top, and a cell where one took over from the other was

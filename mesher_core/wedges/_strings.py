@@ -5,7 +5,7 @@ is a directed face. A string follows directed faces end to start; where several 
 (a wake at a trailing edge), the one met first turning clockwise from the way back is the next,
 so a wake continues its wall's string: one string runs along one side of the wake, around the
 body and back along the other side. Strings split at convex corners, where the method reverts
-to isotropy.
+to isotropy, and at sharp concave ones, where a column along the bisector would lean too far.
 """
 
 from __future__ import annotations
@@ -17,13 +17,43 @@ import numpy as np
 
 from .._geometry import BoundaryGraph, Geometry
 
-__all__ = ["String", "build_strings", "CORNER_TURN_DEGREES"]
+__all__ = ["String", "build_strings", "CONCAVE_CORNER_TURNS",
+           "CORNER_SLOPE", "CORNER_TURN_DEGREES", "WEDGE_MAX_ANGLE"]
 
 #: A string splits where it turns convexly (away from the fluid) by more than this.
 CORNER_TURN_DEGREES = 60.0
 #: Turns within this of the limit (degrees) count as at it: a regular hexagon's corners,
 #: computed from rounded coordinates, came out a hair over or under 60 and split at random.
 TURN_ROUNDING = 1e-6
+#: Beside a corner where its string was split (convex, or sharply concave), a column is at most
+#: this many times its distance to the corner tall. It otherwise stood at the layer's full height
+#: (the corner node never grows, and a string's ends count as growing for the rule that steps a
+#: layer down one row per column): its side, a ladder of nodes as finely spaced as the first cells,
+#: faced the corner node and one or two isotropic nodes, which fanned out to it, and where one fan
+#: handed over to the next a cell reached 126-131 degrees (sharp trailing edges, square corners, at
+#: aspect ratios 10 and 1000). A node on that side at height y, seen from the corner at distance x
+#: along the wall, makes a cell of about 90 + atan(y / x) degrees: 0.5 keeps it near 117. The rows
+#: the cap takes off are the outermost, nearly isotropic ones (heights grow geometrically), so the
+#: first cells stay, and the columns beyond step up one row each.
+CORNER_SLOPE = 0.5
+#: A quad of wedges is built only while it is convex with no corner above this (degrees):
+#: where rows from two faces of a concave corner (a blunt base and the wake leaving it)
+#: converge, the next quad folds flat, and protecting it would keep a 178-degree cell. (The
+#: shared geometries' layers have no quad corner above it.)
+WEDGE_MAX_ANGLE = 130.0
+#: A string also splits where it turns concavely (towards the fluid) by more than the first and
+#: at most the second of these (degrees). A column grown from such a corner along its bisector
+#: leans from both faces' normals by half the turn, so its first cells, as thin as the wall's,
+#: have a corner of about 90 + turn / 2 degrees whichever diagonal splits them (a blunt base and
+#: the wake leaving it 108 degrees apart: 125.7; a star's 110-degree notches: 124.8). Split,
+#: the corner grows no column: the columns beside it are capped and fanned as at a convex
+#: corner, whose cells stay near 90 + atan(CORNER_SLOPE) degrees, better than the leaning
+#: column's above the first turn (104.3 and 110.8 in those two). Above the second, the leaning
+#: column's first quads have a corner over WEDGE_MAX_ANGLE and are never built: the layer steps
+#: down one row per column to the corner instead, which in the 87-100 degree concave corners of
+#: blunt bases with wakes made cells 4.7-6.6 degrees better than fans (103.4-110.3 degrees).
+CONCAVE_CORNER_TURNS = (2.0 * math.degrees(math.atan(CORNER_SLOPE)),
+                        2.0 * (WEDGE_MAX_ANGLE - 90.0))
 
 
 @dataclass(frozen=True, eq=False)
@@ -39,8 +69,9 @@ class String:
     curves : (n,) int64 array
         Curve index of the face leaving each node (of the face arriving, for the last node).
     corner_ends : (bool, bool)
-        Whether the first and the last node are a convex corner where the string was split
-        (rather than the end of the wall or wake itself, where it meets another boundary).
+        Whether the first and the last node are a corner where the string was split (convex,
+        or concave within CONCAVE_CORNER_TURNS), rather than the end of the wall
+        or wake itself, where it meets another boundary.
     """
 
     nodes: np.ndarray
@@ -58,7 +89,7 @@ def _fluid_sides(fluid_triangles: np.ndarray) -> set[tuple[int, int]]:
 
 def build_strings(geometry: Geometry, graph: BoundaryGraph,
                   fluid_triangles: np.ndarray) -> list[String]:
-    """The strings of every ``wall`` and ``wake`` curve, split at convex corners."""
+    """The strings of every ``wall`` and ``wake`` curve, split at corners."""
     kinds = [c.kind for c in geometry.curves]
     left = _fluid_sides(fluid_triangles)
     faces: list[tuple[int, int, int]] = []
@@ -114,7 +145,7 @@ def build_strings(geometry: Geometry, graph: BoundaryGraph,
 
 def _turns(pts, nodes) -> np.ndarray:
     """Signed turn at each node of a closed chain from the face arriving to the face leaving,
-    in degrees; negative turns right (convex corner)."""
+    in degrees; negative turns right (convex corner), positive left (concave)."""
     p = pts[np.asarray(nodes)]
     u = p - np.roll(p, 1, axis=0)
     v = np.roll(p, -1, axis=0) - p
@@ -128,10 +159,13 @@ def _split_at_corners(chain, closed, faces, pts) -> list[String]:
         nodes.append(faces[chain[-1]][1])
         curves.append(faces[chain[-1]][2])
     n = len(nodes)
-    convex = _turns(pts, nodes) < -(CORNER_TURN_DEGREES + TURN_ROUNDING)
+    turns = _turns(pts, nodes)
+    least, most = CONCAVE_CORNER_TURNS
+    split = ((turns < -(CORNER_TURN_DEGREES + TURN_ROUNDING))
+             | ((turns > least + TURN_ROUNDING) & (turns <= most + TURN_ROUNDING)))
     if not closed:
-        convex[0] = convex[-1] = False     # the ends are the string's ends anyway
-    corners = np.flatnonzero(convex).tolist()
+        split[0] = split[-1] = False     # the ends are the string's ends anyway
+    corners = np.flatnonzero(split).tolist()
     if not corners:
         return [String(np.array(nodes, dtype=np.int64), closed, np.array(curves, dtype=np.int64))]
     pieces = []
