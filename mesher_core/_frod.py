@@ -30,9 +30,9 @@ MAX_ROWS = 100_000
 SMOOTHING_SWEEPS = 2
 #: Restart rows for stalled fronts (``FrontalRows.prepare_restart``), each for all of them.
 MAX_RESTARTS = 8
-#: Degrees: at the end, an edge of a cell above the closing angle is flipped where the two
-#: angles facing it sum to within this of 180 and the flip lowers the larger of its two
-#: cells' largest angles. Four corners that near co-circular give either diagonal nearly the
+#: Degrees: at the end, an edge of a cell above the closing angle or at the layers' seam is
+#: flipped where the two angles facing it sum to within this of 180 and the flip lowers the
+#: larger of its two cells' largest angles. Four corners that near co-circular give either diagonal nearly the
 #: same smallest angle (exactly the same when co-circular; a flip's gain is below the excess
 #: of that sum over 180), so Delaunay is all but indifferent while the largest angles can be
 #: 35 degrees apart. Where a layer steps down a row in a gap, the reopened outermost wedge
@@ -218,10 +218,16 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
     smoothed = smooth_isotropic_nodes(tri, graph.points.shape[0], smoothing_sweeps)
     # Last: every re-triangulation before (relief's trial moves, removals, smoothing) breaks
     # Delaunay ties its own way, around the cells the closing rows could not refine. Only
-    # layered meshes have had such ties left over.
+    # layered meshes have had such ties left over. The seam's nodes are looked around too:
+    # where a layer steps up a row, the taller column's side, the lower one's top and a front
+    # node that sees the step's diagonal under about 90 degrees are near co-circular, and
+    # Delaunay, by a degree or two, kept the diagonal that left 111-112 degrees at the side's
+    # top (clustered cusped trailing edges at AR 1000, whose columns step up one row each from
+    # the corner); under the closing angle, no closing row or relief looks at such a cell.
     tie_flips = 0
     if wedges is not None:
-        tie_flips = tri.flip_ties(obtuse_corners, SEAM_TIE_ANGLE)
+        tie_flips = tri.flip_ties(np.union1d(obtuse_corners, outermost_corners.ravel()),
+                                  SEAM_TIE_ANGLE)
         # Then, around the cells still above FLIP_ANGLE, any flip that lowers the larger of
         # its two cells' largest angles (a tie band of 180 degrees takes every convex quad):
         # the closing rows leave cells below the closing angle alone, and what they left

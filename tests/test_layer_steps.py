@@ -8,6 +8,11 @@ column's side, one row high: 130 degrees at the step's corner, which neither clo
 relief could take back (the quality sweep's worst layered runs, four-element-a6 at aspect
 ratios 10 and 1000). The seam's flips no longer make such a cell, and where a later
 re-triangulation broke the tie the wrong way, a final flip takes it back.
+
+Where the columns beside a clustered cusped trailing edge step up one row each from the
+corner, the taller column's side, the lower one's top and a front node were near co-circular
+too, and Delaunay kept the diagonal that left 111.6-112.5 degrees at the side's top: the final
+tie flips look along the whole seam, not only around the cells above the closing angle.
 """
 
 from __future__ import annotations
@@ -50,6 +55,19 @@ def test_layer_stepping_down_in_a_gap_leaves_no_obtuse_cell_at_ar1000():
            & (centres[:, 1] > y0) & (centres[:, 1] < y1))
     assert gap.sum() > 100
     assert largest[gap].max() <= 120.5
+
+
+#: (sweep case at AR 1000): clustered cusped trailing edges, 111.6 and 112.5 degrees before.
+CUSP_STEP_CASES = ["joukowski-t15-c0-clustered", "karman-trefftz-tau4-c2-clustered-a12"]
+
+
+@pytest.mark.parametrize("name", CUSP_STEP_CASES)
+def test_layer_stepping_up_from_a_cusp_leaves_no_tie_broken_the_flat_way(name):
+    geometry = mc.load_geometry(with_layers(_CASES[name], max_aspect_ratio=1000.0))
+    mesh = mc.generate(geometry)
+    assert_conforming(mesh, geometry)
+    assert mc.cell_quality(mesh)["max_angle"].max() <= 106.0
+    assert mesh.info["tie_flips"] > 0
 
 
 # Four nearly co-circular corners (a step's reopened wedge corner, its neighbours and the front

@@ -45,6 +45,16 @@ cdef inline double _largest_angle(const double* xy, int a, int b, int c) noexcep
     return max(_angle_at(xy, a, b, c), _angle_at(xy, b, c, a), _angle_at(xy, c, a, b))
 
 
+cdef inline bint _is_obtuse(const double* xy, int a, int b, int c) noexcept nogil:
+    """Whether the triangle (a, b, c) has a corner above 90 degrees: no trigonometry, the
+    corner's two edges point apart (negative dot product)."""
+    cdef double abx = xy[2 * b] - xy[2 * a], aby = xy[2 * b + 1] - xy[2 * a + 1]
+    cdef double bcx = xy[2 * c] - xy[2 * b], bcy = xy[2 * c + 1] - xy[2 * b + 1]
+    cdef double cax = xy[2 * a] - xy[2 * c], cay = xy[2 * a + 1] - xy[2 * c + 1]
+    return (abx * cax + aby * cay > 0.0 or bcx * abx + bcy * aby > 0.0
+            or cax * bcx + cay * bcy > 0.0)
+
+
 cdef bint _flip_makes_obtuse(const double* xy, int p, int a, int b, int w,
                             double limit) noexcept nogil:
     """Whether flipping edge a-b of the triangles (p, a, b) and (w, b, a) to p-w makes a
@@ -1701,15 +1711,18 @@ cdef class Triangulation:
             self.legalize(k, limit)
 
     def flip_ties(self, vertices, double tie_angle):
-        """Flip the edges of the triangles around the given vertices whose quads are within
-        ``tie_angle`` degrees of co-circular (the two angles facing the edge sum to within
-        ``tie_angle`` of 180) where that lowers the quad's largest angle, and the edges those
-        flips make; returns the number of flips.
+        """Flip the edges of the obtuse triangles around the given vertices whose quads are
+        within ``tie_angle`` degrees of co-circular (the two angles facing the edge sum to
+        within ``tie_angle`` of 180) where that lowers the quad's largest angle, and the edges
+        those flips make; returns the number of flips.
 
         Delaunay all but ties there (either diagonal gives nearly the same smallest angle),
         and any re-triangulation (a node removed, moved or inserted nearby) may have broken
         the tie either way. Constrained edges, protected and outside triangles are left
         alone. Each flip lowers the larger of its quad's largest angles, so the flips end.
+        Only obtuse triangles' edges are looked at first (a dot product each, where the tie
+        test takes two arc tangents): a quad of two triangles up to 90 degrees has no
+        largest angle worth lowering.
         """
         cdef const cnp.int64_t[::1] ids = np.ascontiguousarray(vertices,
                                                                dtype=np.int64).reshape(-1)
@@ -1730,7 +1743,9 @@ cdef class Triangulation:
             t0 = self.vtri[v]
             tt = t0
             for c in range(deg):
-                if not (self.tf[tt] & (T_PROTECTED | T_OUTSIDE)):
+                if (not (self.tf[tt] & (T_PROTECTED | T_OUTSIDE))
+                        and _is_obtuse(self.xy, self.tv[3 * tt], self.tv[3 * tt + 1],
+                                       self.tv[3 * tt + 2])):
                     k = self.queue_edges(k, tt)
                 j = 0 if self.tv[3 * tt] == v else (1 if self.tv[3 * tt + 1] == v else 2)
                 tt = self.tn[3 * tt + nxt(j)] // 3
