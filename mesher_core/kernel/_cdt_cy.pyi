@@ -62,8 +62,9 @@ class Triangulation:
         """Unprotect triangle slots and flip them to locally Delaunay, leaving out flips that
         would make an angle above ``max_angle`` degrees where the pair had none."""
     def flip_ties(self, vertices: ArrayLike, tie_angle: float) -> int:
-        """Flip edges around the vertices (and those the flips make) whose quads are within
-        ``tie_angle`` degrees of co-circular where that lowers the largest angle; the flips."""
+        """Flip edges of obtuse triangles around the vertices (and those the flips make) whose
+        quads are within ``tie_angle`` degrees of co-circular where that lowers the largest
+        angle; the flips."""
     def unprotect(self, triangles: ArrayLike) -> None:
         """Clear the protected flag of triangle slots."""
     def protect(self, triangles: ArrayLike) -> None:

@@ -50,8 +50,9 @@ WEDGE_MAX_ANGLE = 130.0
 #: corner, whose cells stay near 90 + atan(CORNER_SLOPE) degrees, better than the leaning
 #: column's above the first turn (104.3 and 110.8 in those two). Above the second, the leaning
 #: column's first quads have a corner over WEDGE_MAX_ANGLE and are never built: the layer steps
-#: down one row per column to the corner instead, which in the 87-100 degree concave corners of
-#: blunt bases with wakes made cells 4.7-6.6 degrees better than fans (103.4-110.3 degrees).
+#: down one row per column to the corner instead, which where the quality sweep's blunt bases
+#: meet their wakes (turns of 87-100 degrees) left worst cells of 103.4-110.3 degrees, where
+#: fans left 108.8-116.8.
 CONCAVE_CORNER_TURNS = (2.0 * math.degrees(math.atan(CORNER_SLOPE)),
                         2.0 * (WEDGE_MAX_ANGLE - 90.0))
 
