@@ -112,13 +112,15 @@ def _star_strings(inner_radius: float):
 
 @pytest.mark.parametrize("inner_radius, notch_turn, pieces",
                          [(0.55, 47.6, 5), (0.45, 62.8, 10), (0.35, 76.0, 10),
-                          (0.25, 87.1, 5)])
+                          (0.31580660596488874, 80.0, 5), (0.25, 87.1, 5)])
 def test_strings_split_at_concave_corners_within_the_turns(inner_radius, notch_turn, pieces):
     # every tip turns convexly by over 60 degrees: the notches split only within the turns
+    # (not at 80, where the column along the bisector would have had a 130-degree corner, the
+    # most a quad of wedges may have, and was not built: the layer stepped down there)
     strings, turn = _star_strings(inner_radius)
     assert turn == pytest.approx(notch_turn, abs=0.1)
     least, most = CONCAVE_CORNER_TURNS
-    assert (least < turn <= most) == (pieces == 10)
+    assert (least + 1e-6 < turn < most - 1e-6) == (pieces == 10)
     assert len(strings) == pieces
     assert all(s.corner_ends == (True, True) and not s.closed for s in strings)
     assert sum(len(s.nodes) - 1 for s in strings) == 50      # every face in one string

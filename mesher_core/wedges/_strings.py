@@ -42,14 +42,16 @@ CORNER_SLOPE = 0.5
 #: shared geometries' layers have no quad corner above it.)
 WEDGE_MAX_ANGLE = 130.0
 #: A string also splits where it turns concavely (towards the fluid) by more than the first and
-#: at most the second of these (degrees). A column grown from such a corner along its bisector
+#: less than the second of these (degrees). A column grown from such a corner along its bisector
 #: leans from both faces' normals by half the turn, so its first cells, as thin as the wall's,
 #: have a corner of about 90 + turn / 2 degrees whichever diagonal splits them (a blunt base and
 #: the wake leaving it 108 degrees apart: 125.7; a star's 110-degree notches: 124.8). Split,
 #: the corner grows no column: the columns beside it are capped and fanned as at a convex
 #: corner, whose cells stay near 90 + atan(CORNER_SLOPE) degrees, better than the leaning
 #: column's above the first turn (104.3 and 110.8 in those two). Above the second, the leaning
-#: column's first quads have a corner over WEDGE_MAX_ANGLE and are never built: the layer steps
+#: column's first quads have a corner over WEDGE_MAX_ANGLE and are never built (nor were they at
+#: it: a NACA 0012 base at 10 degrees incidence, its wake leaving the upper corner level, turns
+#: 80 degrees there, and split it went from 109.9 to 115.1 degrees at AR 1000): the layer steps
 #: down one row per column to the corner instead, which where the quality sweep's blunt bases
 #: meet their wakes (turns of 87-100 degrees) left worst cells of 103.4-110.3 degrees, where
 #: fans left 108.8-116.8.
@@ -163,7 +165,7 @@ def _split_at_corners(chain, closed, faces, pts) -> list[String]:
     turns = _turns(pts, nodes)
     least, most = CONCAVE_CORNER_TURNS
     split = ((turns < -(CORNER_TURN_DEGREES + TURN_ROUNDING))
-             | ((turns > least + TURN_ROUNDING) & (turns <= most + TURN_ROUNDING)))
+             | ((turns > least + TURN_ROUNDING) & (turns < most - TURN_ROUNDING)))
     if not closed:
         split[0] = split[-1] = False     # the ends are the string's ends anyway
     corners = np.flatnonzero(split).tolist()
