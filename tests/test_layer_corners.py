@@ -11,6 +11,10 @@ At a concave corner the column grown along the bisector leaned by half the turn 
 faces' normals, and its first cells, as thin as the wall's, kept a corner of 90 + turn / 2
 degrees (a blunt base with its wake, a star's notches: 124.8-125.7). Those strings now split
 there too, with the same cap and fans.
+
+The end of an open wall where it meets an inlet or an outlet grows no column either, and the
+column beside it stood at full height, its ladder fanned to the end node beside the other
+boundary's coarser nodes (122.7 degrees on channel-bump-ns): it gets the same cap and fan.
 """
 
 from __future__ import annotations
@@ -124,3 +128,40 @@ def test_strings_split_at_concave_corners_within_the_turns(inner_radius, notch_t
     assert len(strings) == pieces
     assert all(s.corner_ends == (True, True) and not s.closed for s in strings)
     assert sum(len(s.nodes) - 1 for s in strings) == 50      # every face in one string
+
+
+#: (document, aspect ratio, largest angle before): open walls chained to inlets and outlets.
+CHANNEL_END_RUNS = [("channel-bump-ns", 50.0, 122.7), ("tube-bank-inline", 10.0, 119.9),
+                    ("diffuser-10deg", 10.0, 109.5), ("cascade-rae-a8", 1000.0, 115.3)]
+
+
+@pytest.mark.parametrize("name, aspect, before", CHANNEL_END_RUNS,
+                         ids=[f"{n}-ar{a:g}" for n, a, _ in CHANNEL_END_RUNS])
+def test_layers_meet_inlets_and_outlets_without_slivers(name, aspect, before, request):
+    """An open wall's end node, where it meets an inlet or an outlet, grows no column; the
+    column beside it stood at the layer's full height, and the end node's fan to that
+    column's ladder met the boundary's coarser nodes in slivers. It is capped like a corner's
+    now, its fan held."""
+    if name in _CASES:
+        document = with_layers(_CASES[name], max_aspect_ratio=aspect)
+    else:
+        shared_dir = request.getfixturevalue("shared_dir")
+        document = (shared_dir / "geometries" / f"{name}.json").read_text()
+    geometry = load_geometry(document)
+    mesh = mc.generate(geometry)
+    assert_conforming(mesh, geometry)
+    largest = mc.cell_quality(mesh)["max_angle"]
+    assert largest.max() <= min(112.0, before - 4.0)
+    # the cells at the walls' ends, where they meet the other boundaries
+    ends = []
+    for curve in geometry.curves:
+        if curve.kind == "wall" and not curve.closed:
+            ends += [curve.points[0], curve.points[-1]]
+    corners = np.asarray(mesh.points)[np.asarray(mesh.triangles)]
+    at_end = np.zeros(len(corners), dtype=bool)
+    for end in ends:
+        at_end |= (np.abs(corners - end).max(axis=2) < 1e-12).any(axis=1)
+    assert at_end.sum() >= 2 * len(ends)
+    assert largest[at_end].max() <= 108.0
+    # the layer still reaches the second wall node from each end with stretched cells
+    assert (np.asarray(mesh.cell_data["layer"])[at_end] >= 0).any()

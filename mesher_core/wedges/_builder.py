@@ -121,17 +121,31 @@ def _limit_slope(thickness: np.ndarray, points: np.ndarray, closed: bool) -> np.
     return t
 
 
-def _corner_cap(points: np.ndarray, corner_ends: tuple[bool, bool]) -> np.ndarray:
+def _ends_without_column(string: String, kinds: np.ndarray) -> tuple[bool, bool]:
+    """Which ends of ``string`` are wall nodes that never grow a column, beside which the
+    layer must start gently: a corner where the string split (``String.corner_ends``), or
+    the end of an open wall where it meets an inlet, outlet or far field (a channel's
+    bottom). A wake's free end is neither: its string turns round it.
+
+    At a channel's end the column beside the end node stood at the layer's full height, and
+    the end node's fan to its ladder of nodes met the outlet's coarser nodes in slivers
+    (122.7 degrees on channel-bump-ns; 104.8 with the cap and the protected fan).
+    """
+    return tuple(bool(corner) or (not string.closed and kinds[string.curves[at]] == "wall")
+                 for corner, at in zip(string.corner_ends, (0, -1)))
+
+
+def _corner_cap(points: np.ndarray, capped_ends: tuple[bool, bool]) -> np.ndarray:
     """The largest layer thickness at each node of a string: CORNER_SLOPE times its distance
-    to the corner for the node beside an end that is a corner (``String.corner_ends``),
+    to the end for the node beside an end that grows no column (``_ends_without_column``),
     infinite elsewhere (the columns beyond step down to it one row each, as wherever a layer
     stops)."""
     cap = np.full(len(points), np.inf)
     if len(points) < 3:
         return cap
-    if corner_ends[0]:
+    if capped_ends[0]:
         cap[1] = CORNER_SLOPE * float(np.linalg.norm(points[1] - points[0]))
-    if corner_ends[1]:
+    if capped_ends[1]:
         cap[-2] = min(cap[-2], CORNER_SLOPE * float(np.linalg.norm(points[-2] - points[-1])))
     return cap
 
@@ -240,15 +254,16 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
             # string ends meet other boundaries or are corners: the layer starts beside them
             active[0] = active[-1] = False
             passive[0] = passive[-1] = True
+        ends = _ends_without_column(s, kinds)
         fronts.append({"string": s, "ids": s.nodes.copy(), "pos": base.copy(),
                        "face": _mean_faces(base, s.closed),
                        "d": np.zeros(len(s.nodes)), "scale": thickness / layers.thickness,
                        "active": active, "passive": passive, "normals": normals,
                        "h": np.zeros(len(s.nodes)), "h_at": np.full(len(s.nodes), np.inf),
-                       "cap": _corner_cap(base, s.corner_ends),
-                       # the nodes of the column beside each corner end, wall node first
+                       "cap": _corner_cap(base, ends),
+                       # the nodes of the column beside each such end, wall node first
                        "ladders": {end: [int(s.nodes[end])] for end, at_corner
-                                   in zip((1, len(s.nodes) - 2), s.corner_ends)
+                                   in zip((1, len(s.nodes) - 2), ends)
                                    if at_corner and len(s.nodes) > 3}})
     wedge_slots: list[np.ndarray] = []
     wedge_rows: list[np.ndarray] = []
