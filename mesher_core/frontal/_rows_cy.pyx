@@ -51,6 +51,10 @@ BOUNDARY_FLAT_ANGLE = 120.0
 #: the cell (120 here made a cell between the flap's and the main element's layers 141 degrees).
 #: Once they are reopened (``FrontalRows.layers_sealed``), the closing angle applies instead.
 LAYER_FLAT_ANGLE = 150.0
+#: ... except for a wedge's face longer than this many spacing radii a h of the node looking at
+#: it: above a wake face far coarser than the trailing edge beside it, the layer's top edge is
+#: such a face, and the flat cell on it has its circumcentre across the wake.
+LONG_LAYER_FACE = 3.0
 
 #: Closing rows put a node at the circumcentre of a cell above the closing angle only when
 #: the circumradius is at least this share of the spacing radius a h (cells squeezed between
@@ -71,7 +75,7 @@ CONSTANTS = {"CLOSE_ANGLE": CLOSE_ANGLE, "CLOSE_MIN_RADIUS": CLOSE_MIN_RADIUS,
              "UNMESHED_FACTOR": UNMESHED_FACTOR,
              "CLIP_MARGIN": CLIP_MARGIN, "MAX_SEARCH": MAX_SEARCH,
              "BOUNDARY_CLEARANCE": BOUNDARY_CLEARANCE, "BOUNDARY_FLAT_ANGLE": BOUNDARY_FLAT_ANGLE,
-             "LAYER_FLAT_ANGLE": LAYER_FLAT_ANGLE}
+             "LAYER_FLAT_ANGLE": LAYER_FLAT_ANGLE, "LONG_LAYER_FACE": LONG_LAYER_FACE}
 
 cdef double C_GOOD_RATIO2 = GOOD_RATIO * GOOD_RATIO
 cdef double C_GOOD_SIZE = GOOD_SIZE
@@ -84,6 +88,7 @@ cdef double C_CLEARANCE2 = BOUNDARY_CLEARANCE * BOUNDARY_CLEARANCE
 cdef double C_CLOSE_MIN = CLOSE_MIN_RADIUS
 cdef double C_COS_FLAT = cos(BOUNDARY_FLAT_ANGLE * M_PI / 180.0)
 cdef double C_COS_LAYER_FLAT = cos(LAYER_FLAT_ANGLE * M_PI / 180.0)
+cdef double C_LONG_LAYER_FACE2 = LONG_LAYER_FACE * LONG_LAYER_FACE
 
 
 cdef inline int nxt(int i) noexcept nogil:
@@ -493,9 +498,15 @@ cdef class FrontalRows:
         cdef int n = self.tri.tn[3 * t + k] // 3
         return self.tri.tc[3 * t + k] != 0 or ((self.tri.tf[t] ^ self.tri.tf[n]) & T_PROTECTED)
 
-    cdef inline double flat_cos(self, int t, int k) noexcept nogil:
-        """Cosine of the flattest angle a new node may see the hard edge k of t under."""
-        return C_COS_FLAT if self.tri.tc[3 * t + k] != 0 else self.cos_layer_flat
+    cdef inline double flat_cos(self, int t, int k, double r) noexcept nogil:
+        """Cosine of the flattest angle a node of spacing radius r may see the hard edge k of
+        t under."""
+        if self.tri.tc[3 * t + k] != 0:
+            return C_COS_FLAT
+        if _dist2(self.tri.xy, self.tri.tv[3 * t + nxt(k)],
+                  self.tri.tv[3 * t + prv(k)]) > C_LONG_LAYER_FACE2 * r * r:
+            return C_COS_FLAT
+        return self.cos_layer_flat
 
     cdef bint near_boundary_face(self, double px, double py, double r, int t) noexcept nogil:
         cdef int k, a, b
@@ -511,7 +522,7 @@ cdef class FrontalRows:
                 return True
             # A face far longer than the local h (a coarse face beside fine ones) cannot be
             # split: a node that would see it under a flat angle makes it a flat cell.
-            if wider_than(self.tri.xy, px, py, a, b, self.flat_cos(t, k)):
+            if wider_than(self.tri.xy, px, py, a, b, self.flat_cos(t, k, r)):
                 return True
         return False
 
@@ -521,12 +532,13 @@ cdef class FrontalRows:
         ``flat_cos``). The spacing test looks at the faces near v only as far as its radius
         reaches; a coarse face farther off can still end up opposite v."""
         cdef int t0 = self.tri.vtri[v], t = t0, j, guard = 0
+        cdef double r = self.a * self.node_h(v)
         while True:
             j = corner_of(self.tri.tv, t, v)
             if self.hard_edge(t, j) and wider_than(
                     self.tri.xy, self.tri.xy[2 * v], self.tri.xy[2 * v + 1],
                     self.tri.tv[3 * t + nxt(j)], self.tri.tv[3 * t + prv(j)],
-                    self.flat_cos(t, j)):
+                    self.flat_cos(t, j, r)):
                 return True
             t = self.tri.tn[3 * t + nxt(j)] // 3
             guard += 1
