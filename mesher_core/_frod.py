@@ -141,7 +141,9 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
     if not any(frontal):
         # a domain bounded by far fields only: its far field has to start the fronts
         frontal = [True] * len(frontal)
-    rows = FrontalRows(tri, background.spacing, geometry.tolerance, frontal)
+    # the frontal rows may leave flatter cells on the wedges that are reopened later only
+    rows = FrontalRows(tri, background.spacing, geometry.tolerance, frontal,
+                       None if wedges is None else wedges.outermost)
 
     def row(closing: bool, rescan: bool = False) -> int:
         """One row, between a cancel check and the budget check and progress report."""

@@ -49,6 +49,8 @@ BOUNDARY_FLAT_ANGLE = 120.0
 #: ... and the same for the face of a protected wedge towards the isotropic mesh: looser, as the
 #: outermost wedge rows are reopened before the last closing rows, which can then refine
 #: the cell (120 here made a cell between the flap's and the main element's layers 141 degrees).
+#: Only those wedges: the face of a wedge kept for good (a column's side, a corner fan below
+#: its last triangle) gets the boundary faces' limit, as no closing row refines across it.
 #: Once they are reopened (``FrontalRows.layers_sealed``), the closing angle applies instead.
 LAYER_FLAT_ANGLE = 150.0
 #: ... except for a wedge's face longer than this many spacing radii a h of the node looking at
@@ -144,12 +146,19 @@ cdef class FrontalRows:
         The spacing tolerance ``a``: no two nodes closer than ``a h``.
     frontal_curves : sequence of bool
         Per curve id: whether the curve's faces start fronts (False for far fields).
+    reopened : array_like of int, optional
+        The protected wedge slots that are reopened once the rows are done
+        (``WedgeLayers.outermost``): only their faces get ``LAYER_FLAT_ANGLE``.
     """
 
     cdef Triangulation tri
     cdef SpacingField spacing
     cdef double a
     cdef unsigned char* frontal_curve
+    # per triangle slot below n_reopens: whether the wedge there is reopened after the rows
+    # (protected slots never change, so the mark stays with its wedge)
+    cdef unsigned char* reopens
+    cdef Py_ssize_t n_reopens
     cdef int n_curve_slots
     cdef int* cand
     cdef int n_cand
@@ -200,14 +209,18 @@ cdef class FrontalRows:
     cdef double cos_gamma
     cdef double cos_layer_flat  # flat_cos of a wedge face (see ``layers_sealed``)
 
-    def __cinit__(self, Triangulation tri, SpacingField spacing, double tolerance, frontal_curves):
+    def __cinit__(self, Triangulation tri, SpacingField spacing, double tolerance, frontal_curves,
+                  reopened=None):
         cdef Py_ssize_t i
+        cdef const cnp.int64_t[::1] later
         flags = np.asarray(frontal_curves, dtype=bool)
         self.tri = tri
         self.spacing = spacing
         self.a = tolerance
         self.n_curve_slots = flags.shape[0] + 1
         self.frontal_curve = <unsigned char*>malloc(self.n_curve_slots)
+        self.reopens = NULL
+        self.n_reopens = 0
         self.cand = NULL
         self.estamp = NULL
         self.good_key = NULL
@@ -241,6 +254,16 @@ cdef class FrontalRows:
         self.cos_layer_flat = C_COS_LAYER_FLAT
         if self.frontal_curve == NULL:
             raise MemoryError()
+        if reopened is not None and len(reopened):
+            later = np.ascontiguousarray(reopened, dtype=np.int64)
+            self.n_reopens = int(np.max(later)) + 1
+            self.reopens = <unsigned char*>malloc(self.n_reopens)
+            if self.reopens == NULL:
+                raise MemoryError()
+            memset(self.reopens, 0, self.n_reopens)
+            for i in range(later.shape[0]):
+                if later[i] >= 0:
+                    self.reopens[later[i]] = 1
         self.frontal_curve[0] = 0
         for i in range(flags.shape[0]):
             self.frontal_curve[i + 1] = 1 if flags[i] else 0
@@ -270,7 +293,7 @@ cdef class FrontalRows:
         return 0
 
     def __dealloc__(self):
-        free(self.frontal_curve); free(self.cand); free(self.estamp)
+        free(self.frontal_curve); free(self.reopens); free(self.cand); free(self.estamp)
         free(self.good_key); free(self.good_value); free(self.vh); free(self.vbg)
         free(self.nx_); free(self.ny_); free(self.nr_); free(self.nhint); free(self.nbg); free(self.nstate)
         free(self.nvertex)
@@ -501,7 +524,14 @@ cdef class FrontalRows:
     cdef inline double flat_cos(self, int t, int k, double r) noexcept nogil:
         """Cosine of the flattest angle a node of spacing radius r may see the hard edge k of
         t under."""
+        # the protected one of the edge's two triangles (a hard edge that is no boundary face
+        # has exactly one)
+        cdef int wedge = t if self.tri.tf[t] & T_PROTECTED else self.tri.tn[3 * t + k] // 3
         if self.tri.tc[3 * t + k] != 0:
+            return C_COS_FLAT
+        # a wedge kept for good: no closing row can refine the flat cell on it later, as on
+        # a boundary face
+        if wedge >= self.n_reopens or not self.reopens[wedge]:
             return C_COS_FLAT
         if _dist2(self.tri.xy, self.tri.tv[3 * t + nxt(k)],
                   self.tri.tv[3 * t + prv(k)]) > C_LONG_LAYER_FACE2 * r * r:
