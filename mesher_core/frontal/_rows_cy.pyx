@@ -1007,11 +1007,8 @@ cdef class FrontalRows:
                         # Start the walk beside the node's frontal edge: the triangle slot found by
                         # the spacing test may have been destroyed and reused far away since.
                         v = tri.insert(self.nx_[k], self.ny_[k], tri.vtri[self.nvertex[k]])
-                        if v >= 0 and self.flat_on_boundary(v) and tri.remove_vertex(v) == 0:
-                            # (found only now: the face was beyond the spacing search's reach)
-                            self.discarded += 1
-                            continue
                         if v >= 0:
+                            # the node's h first: the flat test below reads it
                             if self.reserve_vh(v + 1) != 0:
                                 status = -1
                                 break
@@ -1022,6 +1019,11 @@ cdef class FrontalRows:
                                 self.vh[v] = self.spacing.at(self.nx_[k], self.ny_[k])
                             else:
                                 self.vh[v] = self.nr_[k] / self.a
+                            if self.flat_on_boundary(v) and tri.remove_vertex(v) == 0:
+                                # (found only now: the face was beyond the spacing search's
+                                # reach)
+                                self.discarded += 1
+                                continue
                             self.inserted[self.n_inserted] = v
                             self.n_inserted += 1
                         elif v == INSERT_NO_MEMORY:
