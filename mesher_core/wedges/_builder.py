@@ -18,6 +18,7 @@ import numpy as np
 
 from .._exceptions import LARGE_MESH_TRIANGLES, LargeMeshWarning, MeshLimitExceeded
 from .._geometry import BoundaryGraph, Geometry
+from .._quality import _seen_angle
 from ..kernel._cdt_cy import Triangulation
 from ..background._spacing_cy import GRADIENT_LIMIT
 from ._law import LayerLaw, longest_wall_face
@@ -47,6 +48,12 @@ RAY_CHUNK = 64
 #: Where a layer thins between close bodies, its thickness changes by at most this much per
 #: unit length along the wall: an abrupt step would leave slivers at the step's corner.
 THICKNESS_SLOPE = 0.5
+#: Where a face is more than this many times longer than a face beside it (a wake whose first
+#: face is far coarser than the trailing edge it leaves), the nodes its two columns have above
+#: their last quad over it are joined by protected triangles, see :func:`_step_fan`.
+STEP_FACE_RATIO = 3.0
+#: ... as long as none of those triangles has an angle above this (degrees).
+STEP_FAN_ANGLE = 120.0
 
 
 @dataclass
@@ -150,9 +157,54 @@ def _corner_cap(points: np.ndarray, capped_ends: tuple[bool, bool]) -> np.ndarra
     return cap
 
 
-def _corner_fan(tri: Triangulation, corner: int, ladder: list[int]):
-    """Protect the triangles joining a corner node where a string split to consecutive nodes
-    of the column beside it; returns their slots and layer indices.
+def _protect_made(tri: Triangulation, cells: list[tuple[int, int, int]]):
+    """Protect those of the triangles ``cells`` (vertex triples) the triangulation made (a
+    node that came nearer may have made others instead); returns their slots and their
+    indices in ``cells``."""
+    if not cells:
+        return np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64)
+    corners = np.asarray(cells, dtype=np.int64)
+    # a triangle is a quad with a repeated corner: quad_triangles finds its one slot
+    found = tri.quad_triangles(np.column_stack([corners, corners[:, 2]]))[:, 0]
+    made = found >= 0
+    tri.protect(found[made])
+    return found[made], np.flatnonzero(made).astype(np.int64)
+
+
+def _fan(points: np.ndarray, left: int, right: int, left_side: list[int],
+         right_side: list[int], limit: float = 180.0) -> list[tuple[int, int, int]]:
+    """Triangles that close the gap between two neighbouring columns above the edge
+    ``left`` -> ``right``, given the nodes each column has higher up (``left_side``,
+    ``right_side``, lowest first): each joins the edge reached so far to the next node of one
+    side, the one that makes the smaller largest angle, until none is left or both would make
+    an angle above ``limit``."""
+    cells: list[tuple[int, int, int]] = []
+    i = j = 0
+    while i < len(left_side) or j < len(right_side):
+        options = [side for side, left_over in ((0, i < len(left_side)),
+                                                (1, j < len(right_side))) if left_over]
+        apexes = [left_side[i] if side == 0 else right_side[j] for side in options]
+        best = 0
+        # (one side left and no limit, as for a corner's fan: the rest as it comes)
+        if len(options) > 1 or limit < 180.0:
+            p = points[np.array([[left, right, apex] for apex in apexes])]
+            largest = np.max([_seen_angle(p[:, k], p[:, (k + 1) % 3], p[:, (k + 2) % 3])
+                              for k in range(3)], axis=0)
+            best = int(np.argmin(largest))
+            if largest[best] > limit:
+                break
+        cells.append((left, right, apexes[best]))
+        if options[best] == 0:
+            left, i = apexes[best], i + 1
+        else:
+            right, j = apexes[best], j + 1
+    return cells
+
+
+def _corner_fan(tri: Triangulation, points: np.ndarray, corner: int, ladder: list[int]):
+    """Protect the triangles joining a string's end node that grows no column (a corner
+    where the string split, a wall's end at an inlet or outlet) to consecutive nodes of the
+    column beside it; returns their slots and layer indices.
 
     Left open, the column's side was shared out between the corner and the isotropic nodes
     the rows later put near its top, and a cell where one took over from the other was
@@ -163,14 +215,41 @@ def _corner_fan(tri: Triangulation, corner: int, ladder: list[int]):
     """
     if len(ladder) < 2:
         return np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64)
-    lower = np.asarray(ladder[:-1], dtype=np.int64)
-    upper = np.asarray(ladder[1:], dtype=np.int64)
-    # a triangle is a quad with a repeated corner: quad_triangles finds its one slot
-    found = tri.quad_triangles(np.column_stack([np.full(len(lower), corner), lower, upper,
-                                                upper]))[:, 0]
-    made = found >= 0
-    tri.protect(found[made])
-    return found[made], np.flatnonzero(made).astype(np.int64)
+    return _protect_made(tri, _fan(points, corner, ladder[0], [], ladder[1:]))
+
+
+def _step_fan(tri: Triangulation, points: np.ndarray, top: np.ndarray, left_side: list[int],
+              right_side: list[int]) -> np.ndarray:
+    """Protect the triangles that close a step of the layer above a long face; returns
+    their slots.
+
+    Above a face far longer than the one beside it (a wake's first face, 40 times the
+    trailing edge's), the column at the fine side stops low (its cells would be taller than
+    wide) and the last quad over the long face ends there, while the column at its other
+    end goes on up a row or more: a ladder of nodes a cell's height apart at the end of a
+    long flat edge. The cell the isotropic rows put on that edge has its apex above the
+    edge's middle, which the ladder's nodes see under about 90 + atan(half the face / the
+    apex's height) degrees; the trailing edge's fine nodes, close above, made it worse, and
+    the cells there reached 125-134.5 degrees, their circumcentres inside the layer, where
+    no closing row reaches. Joined to the top of the lower column (thin triangles of about
+    90 degrees), the ladder is gone and the isotropic mesh meets one edge from column top to
+    column top.
+    These triangles are not reopened: the frontal rows see their outer face as a face kept
+    for good (``FrontalRows(reopened=...)``).
+    """
+    slots, _ = _protect_made(tri, _fan(points, int(top[0]), int(top[1]), left_side,
+                                       right_side, STEP_FAN_ANGLE))
+    return slots
+
+
+def _long_faces(points: np.ndarray, closed: bool) -> np.ndarray:
+    """Which of a string's faces (face k from node k to node k + 1) are more than
+    STEP_FACE_RATIO times as long as a face beside them."""
+    ends = np.vstack([points, points[:1]]) if closed else points
+    faces = np.linalg.norm(np.diff(ends, axis=0), axis=1)
+    before = np.roll(faces, 1) if closed else np.concatenate([[np.inf], faces[:-1]])
+    after = np.roll(faces, -1) if closed else np.concatenate([faces[1:], [np.inf]])
+    return faces > STEP_FACE_RATIO * np.minimum(before, after)
 
 
 def _in_a_pair(pairs: np.ndarray, left: np.ndarray, right: np.ndarray, n: int) -> np.ndarray:
@@ -272,6 +351,13 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
     for f in fronts:
         f["top"] = np.full(len(f["ids"]), -1, dtype=np.int64)
         f["top_row"] = np.full(len(f["ids"]), -1, dtype=np.int64)
+        # per neighbour pair: the two nodes at the top of its last quad
+        f["top_nodes"] = np.full((len(f["ids"]), 2), -1, dtype=np.int64)
+        # nodes that advanced beside a pair over a long face that built no quad in that row,
+        # as arrays of (pair, side: 0 its left node, 1 its right node, row, node)
+        f["steps"] = []
+        f["long_pairs"] = np.flatnonzero(_long_faces(graph.points[f["string"].nodes],
+                                                     f["string"].closed))
     for row in range(law.n_layers + 2):
         inserted_any = False
         for fi, f in enumerate(fronts):
@@ -349,6 +435,9 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
                 columns = f["top"]
                 columns[left[both][whole]] = np.arange(len(slots) // 2) + top_base[0]
                 f["top_row"][left[both][whole]] = row
+                built = left[both][whole]
+                f["top_nodes"][built, 0] = new_ids[built]
+                f["top_nodes"][built, 1] = new_ids[right[both][whole]]
                 top_pairs.append(found[whole])
                 top_base[0] += len(slots) // 2
             else:
@@ -361,6 +450,15 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
                 if tri.remove_point(int(new_ids[i])):
                     advanced[i] = False
                     result.nodes -= 1
+            long_pairs = f["long_pairs"]
+            stopped = ~in_quad[long_pairs]
+            # (most rows build every quad over the long faces: nothing to look at)
+            for side, ends in ((0, long_pairs), (1, (long_pairs + 1) % n)) if stopped.any() else ():
+                step = stopped & advanced[ends]
+                if step.any():
+                    f["steps"].append(np.column_stack([
+                        long_pairs[step], np.full(step.sum(), side), np.full(step.sum(), row),
+                        new_ids[ends[step]]]))
             f["d"] = np.where(advanced, f["d"] + v, f["d"])
             f["pos"] = np.where(advanced[:, None], new_pos, pos)
             f["ids"] = np.where(advanced, new_ids, f["ids"])
@@ -376,10 +474,27 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
                                     f"triangles (about {2 * tri.n_vertices} after {row + 1} "
                                     "rows of wedges)")
     fan_tops = []
+    points = tri.points()
+    for f in fronts:
+        if not f["steps"]:
+            continue
+        pair, side, row, node = np.concatenate(f["steps"]).T
+        # only the nodes above the pair's last quad
+        last = f["top_row"][pair]
+        above = (last >= 0) & (row > last)
+        order = np.lexsort((row[above], pair[above]))
+        pair, side, node = pair[above][order], side[above][order], node[above][order]
+        starts = np.flatnonzero(np.diff(pair, prepend=-1))
+        for p, sides, nodes in zip(pair[starts], np.split(side, starts[1:]),
+                                   np.split(node, starts[1:])):
+            slots = _step_fan(tri, points, f["top_nodes"][p], nodes[sides == 0].tolist(),
+                              nodes[sides == 1].tolist())
+            wedge_slots.append(slots)
+            wedge_rows.append(f["top_row"][p] + 1 + np.arange(len(slots), dtype=np.int64))
     for f in fronts:
         for end, ladder in f["ladders"].items():
             corner = int(f["string"].nodes[0 if end == 1 else -1])
-            slots, rows = _corner_fan(tri, corner, ladder)
+            slots, rows = _corner_fan(tri, points, corner, ladder)
             if not len(slots):
                 continue
             wedge_slots.append(slots)

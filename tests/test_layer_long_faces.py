@@ -1,0 +1,54 @@
+"""Layers whose outermost face is far longer than the spacing beside it.
+
+A wake whose first face is much coarser than the trailing edge it starts from (here 40 times)
+is common in users' documents. Its layers stand on that face, and the trailing edge's column
+stops low (the aerofoil's faces beside it are 40 times finer, so its cells would soon be taller
+than wide), so the last quad over the face ends there, while the column at the face's other
+end goes on up a row or two: a ladder of nodes at the end of a 0.01-long flat edge, with the
+trailing edge's fine isotropic nodes close above. The cells on that edge and beside the ladder
+were flat, their circumcentres inside the layer where no closing row reaches: 125.2 degrees at
+AR 100 and 134.5 at AR 1000 (130 before the flat limit of long wedge faces, 701dfb4).
+
+The ladder is now joined to the top of the lower column by protected triangles (the step fans
+of ``wedges._builder``), which are never reopened, and a wedge that is never reopened gets the
+boundary faces' 120-degree flat limit in the frontal rows: 119.8 at AR 100, 117.5 at AR 1000.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import mesher_core as mc
+from bench._sweep_geometries import _curve, aerofoil_case, naca, wake, with_layers
+
+from test_frod import assert_conforming
+
+
+def _coarse_wake_document(aspect: float, curved: bool) -> dict:
+    surface = naca("0012", per_side=100)
+    trailing_faces = np.hypot(*(surface[[1, -1]] - surface[0]).T)
+    line = wake(surface[0], 0.0, first_face=0.01, growth=1.1, max_face=0.5, length=5.0)
+    if curved:  # bending upwards, as a wake behind an aerofoil at incidence is often drawn
+        line[:, 1] += 0.05 * (line[:, 0] - line[0, 0]) ** 2
+    assert 0.01 / trailing_faces.max() > 30  # the jump this is about
+    document = aerofoil_case(surface, radius=15.0)
+    document["curves"].append(_curve("wake", "wake", line, closed=False))
+    return with_layers(document, thickness=0.05, max_aspect_ratio=aspect)
+
+
+@pytest.mark.parametrize("curved", [False, True], ids=["straight", "curved"])
+@pytest.mark.parametrize("aspect", [100.0, 1000.0])
+def test_coarse_wake_start_leaves_no_flat_cell_on_the_layer(aspect: float, curved: bool):
+    geometry = mc.load_geometry(_coarse_wake_document(aspect, curved))
+    mesh = mc.generate(geometry)
+    assert_conforming(mesh, geometry)
+    largest = mc.cell_quality(mesh)["max_angle"]
+    # before: 125.2 (AR 100) and 134.5 (AR 1000), straight or curved; now 119.8 and 117.5
+    assert largest.max() <= 122.0
+    # the layers still cover the wake: stretched cells on both sides of its first faces
+    centres = np.asarray(mesh.points)[np.asarray(mesh.triangles)].mean(axis=1)
+    layer = np.asarray(mesh.cell_data["layer"])
+    near_start = (centres[:, 0] > 1.0) & (centres[:, 0] < 1.1)
+    for side in (centres[:, 1] > 0, centres[:, 1] < 0):
+        assert (layer[near_start & side] >= 0).sum() > 50
