@@ -42,11 +42,15 @@ CORNER_RUNS = [("naca6409-uniform-sharp", 10.0), ("naca6409-uniform-sharp", 1000
 @pytest.mark.parametrize("name, aspect", CORNER_RUNS,
                          ids=[f"{n}-ar{a:g}" for n, a in CORNER_RUNS])
 def test_layers_ending_at_convex_corners_leave_no_obtuse_cell(name, aspect):
+    _assert_largest_angle_and_first_cells(name, aspect, 120.0)
+
+
+def _assert_largest_angle_and_first_cells(name: str, aspect: float, bound: float) -> None:
     geometry = mc.load_geometry(with_layers(_CASES[name], max_aspect_ratio=aspect))
     mesh = mc.generate(geometry)
     assert_conforming(mesh, geometry)
     cells = mc.cell_quality(mesh)
-    assert cells["max_angle"].max() <= 120.0
+    assert cells["max_angle"].max() <= bound
     # the thinning takes the outer rows off: the first cells keep the wall's aspect ratio
     first = mesh.cell_data["layer"] == 0
     assert cells["aspect_ratio"][first].max() >= 0.9 * aspect
@@ -85,13 +89,7 @@ CONCAVE_RUNS = [("cst-thin4-tecos-blunt1-wake-a18", 1000.0), ("star5", 10.0),
 @pytest.mark.parametrize("name, aspect", CONCAVE_RUNS,
                          ids=[f"{n}-ar{a:g}" for n, a in CONCAVE_RUNS])
 def test_layers_split_at_sharp_concave_corners_leave_no_obtuse_cell(name, aspect):
-    geometry = mc.load_geometry(with_layers(_CASES[name], max_aspect_ratio=aspect))
-    mesh = mc.generate(geometry)
-    assert_conforming(mesh, geometry)
-    cells = mc.cell_quality(mesh)
-    assert cells["max_angle"].max() <= 115.0
-    first = mesh.cell_data["layer"] == 0
-    assert cells["aspect_ratio"][first].max() >= 0.9 * aspect
+    _assert_largest_angle_and_first_cells(name, aspect, 115.0)
 
 
 def _star_strings(inner_radius: float):

@@ -21,6 +21,7 @@ from mesher_core._frod import FLIP_ANGLE
 from mesher_core.kernel._cdt_cy import Triangulation
 
 from test_frod import assert_conforming
+from test_layer_steps import _angles
 
 _CASES = dict(sweep_cases())
 
@@ -41,14 +42,7 @@ def test_layers_in_narrow_gaps_leave_no_cell_above_the_bound(case, aspect, bound
 
 
 def _largest_angles(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
-    p = points[triangles]
-    out = np.empty(triangles.shape)
-    for k in range(3):
-        u = p[:, (k + 1) % 3] - p[:, k]
-        w = p[:, (k + 2) % 3] - p[:, k]
-        out[:, k] = np.degrees(np.arctan2(np.abs(u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]),
-                                          (u * w).sum(axis=1)))
-    return out.max(axis=1)
+    return _angles(points, triangles).max(axis=1)
 
 
 # A Delaunay quad far from co-circular whose diagonal still leaves a 149-degree cell: the
