@@ -940,7 +940,7 @@ def _corner_angles(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
 
 
 def _reference_star_excess(tr: Triangulation, v: int, vertices: list[int],
-                           limit: float) -> tuple[float, float]:
+                           limit: float) -> tuple[float, float, float]:
     """What ``star_excess`` must return, from the triangle list (slow, plain NumPy)."""
     points, cells = tr.points(), tr.triangles(include_outside=True)
 
@@ -953,10 +953,12 @@ def _reference_star_excess(tr: Triangulation, v: int, vertices: list[int],
     region = [f for f in map(fan, vertices) if len(f)]
     star = fan(v)
     if not region or not len(star):
-        return math.inf, 0.0
+        return math.inf, math.inf, 0.0
     unique = np.unique(np.sort(np.concatenate(region), axis=1), axis=0)
-    excess = np.maximum(_corner_angles(points, unique).max(axis=1) - limit, 0.0)
-    return float((excess ** 2).sum()), float(_corner_angles(points, star).min())
+    largest = _corner_angles(points, unique).max(axis=1)
+    excess = np.maximum(largest - limit, 0.0)
+    return (float(largest.max()), float((excess ** 2).sum()),
+            float(_corner_angles(points, star).min()))
 
 
 @KERNEL_SETTINGS
@@ -972,7 +974,7 @@ def test_star_excess_matches_the_cells_around_the_vertices(seed: int, limit: flo
         got = tr.star_excess(v, region, limit)
         want = _reference_star_excess(tr, v, region, limit)
         if math.isinf(want[0]):
-            assert got == (math.inf, 0.0)
+            assert got == (math.inf, math.inf, 0.0)
         else:
             assert got == pytest.approx(want, rel=1e-9, abs=1e-9)
 

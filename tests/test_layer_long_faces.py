@@ -52,3 +52,19 @@ def test_coarse_wake_start_leaves_no_flat_cell_on_the_layer(aspect: float, curve
     near_start = (centres[:, 0] > 1.0) & (centres[:, 0] < 1.1)
     for side in (centres[:, 1] > 0, centres[:, 1] < 0):
         assert (layer[near_start & side] >= 0).sum() > 50
+
+
+def test_relief_never_trades_a_flat_cell_for_a_flatter_one():
+    """Relief (``frontal._relief``) judges a trial position by the largest angle around the
+    node first and only then by the summed squared excess: by the sum alone, a move that left
+    one cell flatter than the worst it started from but its neighbours better was kept, and
+    beside a wake whose first face is 20x the trailing edge's faces (AR 100) the smoothing
+    could not take that back: 116.96 degrees before, 109.74 now."""
+    surface = naca("0012", per_side=100)
+    line = wake(surface[0], 0.0, first_face=0.005, growth=1.1, max_face=0.5, length=5.0)
+    document = aerofoil_case(surface, radius=15.0)
+    document["curves"].append(_curve("wake", "wake", line, closed=False))
+    geometry = mc.load_geometry(with_layers(document, thickness=0.05, max_aspect_ratio=100.0))
+    mesh = mc.generate(geometry)
+    assert_conforming(mesh, geometry)
+    assert mc.cell_quality(mesh)["max_angle"].max() <= 113.0

@@ -6,7 +6,11 @@ a boundary face (a blunt trailing edge, a wake face much longer than the spacing
 one squeezed against a layer's edge. No node may be added on a boundary, so what can change is
 the obtuse corner itself: when it is a free isotropic node, it is moved to whichever of a few
 positions (its neighbours' centroid, or the long edge's perpendicular bisector at a few
-heights) leaves the least excess over the limit in the cells around it. The kernel re-triangulates each move and
+heights) leaves the smallest largest angle in the cells around it, then the least excess over
+the limit. By the excess alone, a move that made one cell flatter than the worst it started
+from but its neighbours better was kept, and the smoothing could not take it back (a wake
+whose first face is 20x the trailing edge's: 117.0 degrees at AR 100, 109.7 judged by the
+largest angle first). The kernel re-triangulates each move and
 refuses moves out of the fluid, onto a constraint or into a protected cell.
 """
 
@@ -52,8 +56,9 @@ def _angles(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
     return angles
 
 
-def _judge(tri, v: int, vertices, limit: float) -> tuple[float, float]:
-    """Excess over the triangles around ``vertices``, and the smallest angle around ``v``.
+def _judge(tri, v: int, vertices, limit: float) -> tuple[float, float, float]:
+    """Largest angle and excess over the triangles around ``vertices``, and the smallest
+    angle around ``v``.
 
     The excess is the sum of squares of the degrees by which each triangle's largest angle
     exceeds ``limit``. A move re-triangulates the moved node's old and new stars, so the
@@ -105,7 +110,7 @@ def _move_to_best(tri, points: np.ndarray, v: int, a: int, b: int, limit: float)
     if len(ring) < 3 or (ring < 0).any():
         return None
     region = np.append(ring, v)
-    before, before_min = _judge(tri, v, region, limit)
+    before_worst, before, before_min = _judge(tri, v, region, limit)
     if before == 0.0:
         return None               # an earlier move already relieved this corner
     home = points[v].copy()
@@ -116,15 +121,15 @@ def _move_to_best(tri, points: np.ndarray, v: int, a: int, b: int, limit: float)
     middle = 0.5 * (points[a] + points[b])
     trials = [middle + h * length * normal for h in RELIEF_HEIGHTS]
     trials.append(points[ring].mean(axis=0))
-    best, best_at = before, None
+    best, best_at = (before_worst, before), None
     for x, y in trials:
         if not tri.move_point(v, float(x), float(y)):
             continue
         points[v] = (x, y)
-        after, after_min = _judge(tri, v,
-                                  np.union1d(region, tri.vertex_neighbours(v)), limit)
-        if after < best and after_min >= min(before_min, MIN_ANGLE_KEPT):
-            best, best_at = after, (x, y)
+        after_worst, after, after_min = _judge(
+            tri, v, np.union1d(region, tri.vertex_neighbours(v)), limit)
+        if (after_worst, after) < best and after_min >= min(before_min, MIN_ANGLE_KEPT):
+            best, best_at = (after_worst, after), (x, y)
         if not tri.move_point(v, float(home[0]), float(home[1])):
             # The kernel would not take the node back (its new fan is not removable, e.g.
             # it touches the hull): it stays at this valid place.
@@ -132,7 +137,7 @@ def _move_to_best(tri, points: np.ndarray, v: int, a: int, b: int, limit: float)
         points[v] = home
     if best_at is not None and tri.move_point(v, float(best_at[0]), float(best_at[1])):
         points[v] = best_at
-        return best
+        return best[1]
     return None
 
 

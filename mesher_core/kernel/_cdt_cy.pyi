@@ -44,9 +44,10 @@ class Triangulation:
         """Move an interior unconstrained vertex, keeping its id; False if refused."""
     def vertex_neighbours(self, v: int) -> NDArray[np.int64]:
         """Vertices joined to v, counter-clockwise (-1 for the vertex at infinity)."""
-    def star_excess(self, v: int, vertices: ArrayLike, limit: float) -> tuple[float, float]:
-        """Sum of squared excesses over limit of the cells around vertices, and the smallest
-        angle around v; (inf, 0.0) when either has no cells."""
+    def star_excess(self, v: int, vertices: ArrayLike,
+                    limit: float) -> tuple[float, float, float]:
+        """Largest angle and sum of squared excesses over limit of the cells around vertices,
+        and the smallest angle around v; (inf, inf, 0.0) when either has no cells."""
     def smooth_nodes(self, first_free: int, sweeps: int, limit: float = 90.0,
                      min_angle_kept: float = 20.0, worst_kept: float = 100.0) -> int:
         """Smart Laplacian sweeps over the free nodes from first_free on; the moves made."""

@@ -1336,10 +1336,10 @@ cdef class Triangulation:
         """How far the cells around ``vertices`` exceed ``limit``, and the smallest angle
         around ``v``: what a node move is judged by (``frontal._relief``).
 
-        Returns ``(excess, smallest)``: the sum of squares of the degrees by which each cell
-        touching one of ``vertices`` has a largest angle above ``limit`` (each cell once; a
-        vertex on the hull adds none), and the smallest angle of ``v``'s own cells;
-        ``(inf, 0.0)`` when either set of cells is empty.
+        Returns ``(worst, excess, smallest)``: the largest angle of the cells touching one of
+        ``vertices`` (each cell once; a vertex on the hull adds none), the sum of squares of
+        the degrees by which their largest angles exceed ``limit``, and the smallest angle of
+        ``v``'s own cells; ``(inf, inf, 0.0)`` when either set of cells is empty.
         """
         cdef const cnp.int64_t[::1] ids = np.ascontiguousarray(vertices, dtype=np.int64).reshape(-1)
         cdef FanScratch scratch
@@ -1359,13 +1359,13 @@ cdef class Triangulation:
             if n_fan < 0:
                 raise MemoryError()
             if n_cells == 0 or n_fan == 0:
-                return float("inf"), 0.0
+                return float("inf"), float("inf"), 0.0
             for i in range(n_fan):
                 for k in range(3):
                     angle = self.corner_angle(scratch.fan[i], k)
                     if angle < smallest:
                         smallest = angle
-            return excess, smallest
+            return worst, excess, smallest
         finally:
             free(verts)
             _free_scratch(&scratch)
