@@ -47,6 +47,14 @@ SEAM_TIE_ANGLE = 5.0
 #: edges, by 1-21 degrees); from 90, 18, but visiting 3-5 times the corners (10-20 ms more
 #: on 40,000 cells; from 105 the pass stays within the timing noise, a few milliseconds).
 FLIP_ANGLE = 105.0
+#: Degrees: before relief, in a layered mesh, the cells above this angle whose wide corner is
+#: a free node and which have a layer column's top (a protected wedge's corner) lose a
+#: free corner where the cells around it get better (their excess over the flat-corner angle,
+#: 130) and no worse at their worst. The trailing edges' such cells are 158-165 degrees;
+#: taking every such cell from 130 or 140 also took the 133-152 degree cells at blunt
+#: bases' corners, which relief fixes better (a sweep run 7.4 degrees worse); from 155 the
+#: sweep is unchanged.
+WEDGE_FLAT_CORNER_ANGLE = 155.0
 
 
 def smooth_isotropic_nodes(tri, first_free: int, sweeps: int) -> int:
@@ -198,6 +206,15 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
         # which gives up the reopened wedges around it.
         close()
         lap("closing rows")
+    if wedges is not None:
+        # A free front node crowded against a layer column's top (a trailing edge's, under a
+        # coarse wake) makes a cell of 160 degrees whose circumcentre lies in the layer or
+        # across the wake, so closing rows refuse it and relief's moves cannot open it.
+        # Removing that node re-triangulates from its neighbours; only such cells: on a
+        # blunt base the flat cells lean on a boundary face, and removing their corners
+        # before relief left worse cells there.
+        remove_flat_corners(tri, n_before_rows, keep_worst=True,
+                            at_wedges_above=WEDGE_FLAT_CORNER_ANGLE)
     obtuse = rows.obtuse_triangles()
     # their corners keep their ids through the passes below (slots do not): the tie flips at
     # the end look around them, instead of scanning the mesh again

@@ -68,3 +68,19 @@ def test_relief_never_trades_a_flat_cell_for_a_flatter_one():
     mesh = mc.generate(geometry)
     assert_conforming(mesh, geometry)
     assert mc.cell_quality(mesh)["max_angle"].max() <= 113.0
+
+
+def test_free_node_crowding_a_layer_columns_top_is_removed():
+    """A front node crowded against the top of the trailing edge's layer column (a NACA 4412
+    on strongly clustered faces, a wake 20x them, AR 100) made a cell of 160 degrees whose
+    circumcentre lies in the layer, so closing rows and relief could not open it; it is
+    removed before relief (``at_wedges_above`` of ``remove_flat_corners``): 140.17 degrees
+    before, 119.10 now."""
+    surface = naca("4412", per_side=100, spacing="strong")
+    line = wake(surface[0], 0.0, first_face=0.02, growth=1.1, max_face=0.5, length=5.0)
+    document = aerofoil_case(surface, radius=15.0)
+    document["curves"].append(_curve("wake", "wake", line, closed=False))
+    geometry = mc.load_geometry(with_layers(document, thickness=0.05, max_aspect_ratio=100.0))
+    mesh = mc.generate(geometry)
+    assert_conforming(mesh, geometry)
+    assert mc.cell_quality(mesh)["max_angle"].max() <= 125.0

@@ -172,7 +172,7 @@ def remove_spikes(tri, triangles: np.ndarray, first_free: int) -> int:
 
 
 def remove_flat_corners(tri, first_free: int, limit: float = FLAT_CORNER_ANGLE, *,
-                        keep_worst: bool = False) -> int:
+                        keep_worst: bool = False, at_wedges_above: float = 0.0) -> int:
     """Remove nodes at the corners of cells above ``limit`` degrees where that leaves the
     cells around them better; returns how many.
 
@@ -184,6 +184,9 @@ def remove_flat_corners(tri, first_free: int, limit: float = FLAT_CORNER_ANGLE, 
     constraints) re-triangulates the gap from its neighbours; the kernel keeps a removal only
     where the summed squared excess over ``limit`` of the cells around the neighbours drops,
     and puts the node back otherwise; with ``keep_worst``, also where the largest angle of
-    those cells grew. ``first_free``: vertex ids below it stay.
+    those cells grew. ``first_free``: vertex ids below it stay. With ``at_wedges_above``
+    (degrees, 0: off), only cells above it whose wide corner is a node from ``first_free``
+    on and which have a protected wedge's corner (a layer column's top) are looked at; their
+    excess is still measured over ``limit``.
     """
-    return tri.remove_flat_corners(limit, first_free, keep_worst)
+    return tri.remove_flat_corners(limit, first_free, keep_worst, at_wedges_above)

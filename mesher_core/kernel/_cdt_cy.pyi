@@ -52,9 +52,11 @@ class Triangulation:
                      min_angle_kept: float = 20.0, worst_kept: float = 100.0) -> int:
         """Smart Laplacian sweeps over the free nodes from first_free on; the moves made."""
     def remove_flat_corners(self, limit: float, first_free: int,
-                            keep_worst: bool = False) -> int:
+                            keep_worst: bool = False, at_wedges_above: float = 0.0) -> int:
         """Remove the removable corners (ids >= first_free) of cells above limit degrees,
-        worst first, where the cells around their neighbours get better; how many."""
+        worst first, where the cells around their neighbours get better; how many. With
+        at_wedges_above > 0, only cells above it with such a wide corner and a protected
+        triangle's corner."""
     def quad_triangles(self, quads: ArrayLike) -> NDArray[np.int64]:
         """(Q, 2) slots of the triangles made only of each quad's 4 vertices (-1: missing)."""
     def slot_vertices(self, triangle_ids: ArrayLike) -> NDArray[np.int64]:

@@ -1517,7 +1517,8 @@ cdef class Triangulation:
             free(candidates)
             _free_scratch(&scratch)
 
-    def remove_flat_corners(self, double limit, int first_free, bint keep_worst=False):
+    def remove_flat_corners(self, double limit, int first_free, bint keep_worst=False,
+                            double at_wedges_above=0.0):
         """Remove interior nodes at the corners of cells with an angle above ``limit`` where
         the cells left around their neighbours are better; returns how many were removed.
 
@@ -1525,20 +1526,37 @@ cdef class Triangulation:
         unconstrained node, id ``first_free`` or above, whose cells are neither protected nor
         outside the fluid) and the squared excess over ``limit`` of the cells around its
         neighbours drops (with ``keep_worst``, and their largest angle does not grow);
-        otherwise it is put back, with its id, where it was.
+        otherwise it is put back, with its id, where it was. With ``at_wedges_above`` (degrees,
+        0: off), only cells above that angle whose wide corner is such a node (id
+        ``first_free`` or above) and which have a corner of a protected triangle (a layer
+        column's top) are taken; the excess is still measured over ``limit``.
         """
-        cdef double cos_limit = cos(limit * M_PI / 180.0)
+        cdef double cos_limit = cos(max(limit, at_wedges_above) * M_PI / 180.0)
+        cdef bint at_wedges = at_wedges_above > 0.0
         cdef int t, k, a, b, c, v, n_ring, removed = 0
         cdef double before, after, worst_before, worst_after
         cdef FanScratch scratch
-        if not 90.0 <= limit < 180.0:
-            raise ValueError("limit must be from 90 to 180 degrees")
+        cdef unsigned char[::1] at_wedge
+        if not (90.0 <= limit < 180.0 and at_wedges_above < 180.0):
+            raise ValueError("limit and at_wedges_above must be below 180 degrees, limit "
+                             "from 90")
+        if at_wedges:
+            at_wedge = np.zeros(self.nv, dtype=np.uint8)
+            for t in range(self.nt):
+                if (self.tf[t] & T_PROTECTED) and not (self.tf[t] & T_DEAD):
+                    for k in range(3):
+                        if 0 <= self.tv[3 * t + k] < self.nv:
+                            at_wedge[self.tv[3 * t + k]] = 1
         flagged = []
         for t in range(self.nt):
             if (self.tf[t] & (T_DEAD | T_OUTSIDE)) or self.is_ghost(t):
                 continue
             for k in range(3):
                 if self.wider_than(t, k, cos_limit):
+                    if at_wedges and not (self.tv[3 * t + k] >= first_free
+                                          and (at_wedge[self.tv[3 * t + nxt(k)]]
+                                               or at_wedge[self.tv[3 * t + prv(k)]])):
+                        break
                     flagged.append((-max(self.corner_angle(t, 0), self.corner_angle(t, 1),
                                          self.corner_angle(t, 2)), t, self.tv[3 * t],
                                     self.tv[3 * t + 1], self.tv[3 * t + 2]))
