@@ -206,6 +206,7 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
         # which gives up the reopened wedges around it.
         close()
         lap("closing rows")
+    early_flat_corners = 0
     if wedges is not None:
         # A free front node crowded against a layer column's top (a trailing edge's, under a
         # coarse wake) makes a cell of 160 degrees whose circumcentre lies in the layer or
@@ -213,8 +214,8 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
         # Removing that node re-triangulates from its neighbours; only such cells: on a
         # blunt base the flat cells lean on a boundary face, and removing their corners
         # before relief left worse cells there.
-        remove_flat_corners(tri, n_before_rows, keep_worst=True,
-                            at_wedges_above=WEDGE_FLAT_CORNER_ANGLE)
+        early_flat_corners = remove_flat_corners(tri, n_before_rows, keep_worst=True,
+                                                 at_wedges_above=WEDGE_FLAT_CORNER_ANGLE)
     obtuse = rows.obtuse_triangles()
     # their corners keep their ids through the passes below (slots do not): the tie flips at
     # the end look around them, instead of scanning the mesh again
@@ -228,7 +229,7 @@ def frod_mesh(geometry: Geometry, *, progress: Callable | None = None,
     # Flat cells come from both kinds of mesh (between layers, at spacing jumps); finding
     # them is one pass of the kernel over the cells, a few milliseconds per million. Before
     # the smoothing: it never makes a node's worst cell worse, so it keeps what this fixed.
-    flat_corners = remove_flat_corners(tri, graph.points.shape[0])
+    flat_corners = early_flat_corners + remove_flat_corners(tri, graph.points.shape[0])
     # The worst first, then the milder ones, guarded so that none grows a worse cell (the
     # first pass may trade mild cells for a better worst one).
     flat_corners += remove_flat_corners(tri, graph.points.shape[0], FLAT_CORNER_CLEANUP_ANGLE,
