@@ -25,22 +25,34 @@ from bench._sweep_geometries import _curve, aerofoil_case, naca, wake, with_laye
 from test_frod import assert_conforming
 
 
-def _coarse_wake_document(aspect: float, curved: bool) -> dict:
-    surface = naca("0012", per_side=100)
-    trailing_faces = np.hypot(*(surface[[1, -1]] - surface[0]).T)
-    line = wake(surface[0], 0.0, first_face=0.01, growth=1.1, max_face=0.5, length=5.0)
+def _coarse_wake_document(aspect: float, curved: bool = False, code: str = "0012",
+                          spacing: str = "cosine", first_face: float = 0.01) -> dict:
+    """A NACA section (100 faces a side) whose wake starts with a face of ``first_face``,
+    growing by 1.1, under layers 0.05 thick."""
+    surface = naca(code, per_side=100, spacing=spacing)
+    line = wake(surface[0], 0.0, first_face=first_face, growth=1.1, max_face=0.5, length=5.0)
     if curved:  # bending upwards, as a wake behind an aerofoil at incidence is often drawn
         line[:, 1] += 0.05 * (line[:, 0] - line[0, 0]) ** 2
-    assert 0.01 / trailing_faces.max() > 30  # the jump this is about
     document = aerofoil_case(surface, radius=15.0)
     document["curves"].append(_curve("wake", "wake", line, closed=False))
     return with_layers(document, thickness=0.05, max_aspect_ratio=aspect)
 
 
+def _largest_angle(document: dict) -> float:
+    geometry = mc.load_geometry(document)
+    mesh = mc.generate(geometry)
+    assert_conforming(mesh, geometry)
+    return float(mc.cell_quality(mesh)["max_angle"].max())
+
+
 @pytest.mark.parametrize("curved", [False, True], ids=["straight", "curved"])
 @pytest.mark.parametrize("aspect", [100.0, 1000.0])
 def test_coarse_wake_start_leaves_no_flat_cell_on_the_layer(aspect: float, curved: bool):
-    geometry = mc.load_geometry(_coarse_wake_document(aspect, curved))
+    document = _coarse_wake_document(aspect, curved)
+    surface = np.asarray(document["curves"][1]["points"])
+    trailing_faces = np.hypot(*(surface[[1, -1]] - surface[0]).T)
+    assert 0.01 / trailing_faces.max() > 30  # the jump this is about
+    geometry = mc.load_geometry(document)
     mesh = mc.generate(geometry)
     assert_conforming(mesh, geometry)
     largest = mc.cell_quality(mesh)["max_angle"]
@@ -60,14 +72,7 @@ def test_relief_never_trades_a_flat_cell_for_a_flatter_one():
     one cell flatter than the worst it started from but its neighbours better was kept, and
     beside a wake whose first face is 20x the trailing edge's faces (AR 100) the smoothing
     could not take that back: 116.96 degrees before, 109.74 now."""
-    surface = naca("0012", per_side=100)
-    line = wake(surface[0], 0.0, first_face=0.005, growth=1.1, max_face=0.5, length=5.0)
-    document = aerofoil_case(surface, radius=15.0)
-    document["curves"].append(_curve("wake", "wake", line, closed=False))
-    geometry = mc.load_geometry(with_layers(document, thickness=0.05, max_aspect_ratio=100.0))
-    mesh = mc.generate(geometry)
-    assert_conforming(mesh, geometry)
-    assert mc.cell_quality(mesh)["max_angle"].max() <= 113.0
+    assert _largest_angle(_coarse_wake_document(100.0, first_face=0.005)) <= 113.0
 
 
 def test_free_node_crowding_a_layer_columns_top_is_removed():
@@ -76,11 +81,5 @@ def test_free_node_crowding_a_layer_columns_top_is_removed():
     circumcentre lies in the layer, so closing rows and relief could not open it; it is
     removed before relief (``at_wedges_above`` of ``remove_flat_corners``): 140.17 degrees
     before, 119.10 now."""
-    surface = naca("4412", per_side=100, spacing="strong")
-    line = wake(surface[0], 0.0, first_face=0.02, growth=1.1, max_face=0.5, length=5.0)
-    document = aerofoil_case(surface, radius=15.0)
-    document["curves"].append(_curve("wake", "wake", line, closed=False))
-    geometry = mc.load_geometry(with_layers(document, thickness=0.05, max_aspect_ratio=100.0))
-    mesh = mc.generate(geometry)
-    assert_conforming(mesh, geometry)
-    assert mc.cell_quality(mesh)["max_angle"].max() <= 125.0
+    document = _coarse_wake_document(100.0, code="4412", spacing="strong", first_face=0.02)
+    assert _largest_angle(document) <= 125.0
