@@ -10,8 +10,8 @@ heights) leaves the smallest largest angle in the cells around it, then the leas
 the limit. By the excess alone, a move that made one cell flatter than the worst it started
 from but its neighbours better was kept, and the smoothing could not take it back (a wake
 whose first face is 20x the trailing edge's: 117.0 degrees at AR 100, 109.7 judged by the
-largest angle first). The kernel re-triangulates each move and
-refuses moves out of the fluid, onto a constraint or into a protected cell.
+largest angle first). The kernel re-triangulates each move and refuses moves out of the
+fluid, onto a constraint or into a protected cell.
 """
 
 from __future__ import annotations

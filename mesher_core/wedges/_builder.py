@@ -336,6 +336,8 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
         ends = _ends_without_column(s, kinds)
         fronts.append({"string": s, "ids": s.nodes.copy(), "pos": base.copy(),
                        "face": _mean_faces(base, s.closed),
+                       # the neighbour pairs over faces much longer than one beside them
+                       "long_pairs": np.flatnonzero(_long_faces(base, s.closed)),
                        "d": np.zeros(len(s.nodes)), "scale": thickness / layers.thickness,
                        "active": active, "passive": passive, "normals": normals,
                        "h": np.zeros(len(s.nodes)), "h_at": np.full(len(s.nodes), np.inf),
@@ -356,8 +358,6 @@ def build_wedges(tri: Triangulation, geometry: Geometry, graph: BoundaryGraph,
         # nodes that advanced beside a pair over a long face that built no quad in that row,
         # as arrays of (pair, side: 0 its left node, 1 its right node, row, node)
         f["steps"] = []
-        f["long_pairs"] = np.flatnonzero(_long_faces(graph.points[f["string"].nodes],
-                                                     f["string"].closed))
     for row in range(law.n_layers + 2):
         inserted_any = False
         for fi, f in enumerate(fronts):
